@@ -1,0 +1,144 @@
+"""Forward kinematics of the hand model (thesis section 3.3), vectorised over poses.
+
+Every segment has a frame in H (see `model`): its origin at the joint where the segment
+starts (the bone head), x along the segment toward the next joint, z the flexion axis
+(pointing toward the thumb side on the right hand), y the palmar side. The segment's tail
+is the frame origin plus its length along x. The left hand is the mirror image in z:
+its frames are M F M with M = diag(1, 1, -1), which keeps them right-handed.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .model import DOF_INDEX, FINGERS, HandModel
+
+FINGER_SEGMENTS = ("metacarpal", "proximal", "middle", "distal")
+THUMB_SEGMENTS = ("metacarpal", "proximal", "distal")
+SEGMENTS = tuple(f"thumb_{s}" for s in THUMB_SEGMENTS) + tuple(
+    f"{f}_{s}" for f in FINGERS for s in FINGER_SEGMENTS
+)
+
+# Thesis D^0_TR and D^TR_TM at zero angle: the changes of axes in front of their z rotations.
+THESIS_TR_AXES = np.array([[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]])
+THESIS_TM_AXES = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
+_MIRROR = np.diag([1.0, 1.0, -1.0, 1.0])
+
+
+def _rot(angle, axis):
+    """Homogeneous rotations (..., 4, 4) about a coordinate axis by `angle` (...)."""
+    angle = np.asarray(angle, dtype=float)
+    c, s = np.cos(angle), np.sin(angle)
+    m = np.zeros(angle.shape + (4, 4))
+    m[..., 3, 3] = 1.0
+    i, j = {"x": (1, 2), "y": (2, 0), "z": (0, 1)}[axis]
+    k = 3 - i - j
+    m[..., k, k] = 1.0
+    m[..., i, i] = c
+    m[..., j, j] = c
+    m[..., i, j] = -s
+    m[..., j, i] = s
+    return m
+
+
+def _fixed(rotation=None, translation=None):
+    m = np.eye(4)
+    if rotation is not None:
+        m[:3, :3] = rotation
+    if translation is not None:
+        m[:3, 3] = translation
+    return m
+
+
+def _along_x(length):
+    return _fixed(translation=(length, 0.0, 0.0))
+
+
+def metacarpal_frame(base, head):
+    """Fixed frame of a finger metacarpal: x from its base to the MCP, z as close to H's z."""
+    x = (head - base) / np.linalg.norm(head - base)
+    z = np.array([0.0, 0.0, 1.0]) - x[2] * x
+    z /= np.linalg.norm(z)
+    return _fixed(np.column_stack([x, np.cross(z, x), z]), base)
+
+
+@dataclass
+class HandPose:
+    """Frames of every segment for a batch of poses, in H of the model's side."""
+
+    model: HandModel
+    frames: dict  # segment name -> (..., 4, 4)
+
+    def head(self, segment):
+        return self.frames[segment][..., :3, 3]
+
+    def tail(self, segment):
+        f = self.frames[segment]
+        return f[..., :3, 3] + segment_length(self.model, segment) * f[..., :3, 0]
+
+    def fingertip(self, digit):
+        return self.tail(f"{digit}_distal")
+
+
+def segment_length(model: HandModel, segment: str) -> float:
+    digit, part = segment.split("_", 1)
+    if digit == "thumb":
+        return model.thumb.lengths[THUMB_SEGMENTS.index(part)]
+    f = model.fingers[digit]
+    if part == "metacarpal":
+        return float(np.linalg.norm(f.mcp - f.metacarpal_base))
+    return f.lengths[FINGER_SEGMENTS.index(part) - 1]
+
+
+def segment_radius(model: HandModel, segment: str) -> float:
+    digit, part = segment.split("_", 1)
+    if digit == "thumb":
+        return model.thumb.radii[THUMB_SEGMENTS.index(part)]
+    return model.fingers[digit].radii[FINGER_SEGMENTS.index(part)]
+
+
+def finger_frames(model: HandModel, finger: str, q):
+    """Right-hand frames of one finger (thesis 3.3.2, fingers offset along z)."""
+    f = model.fingers[finger]
+    abd, mcp, pip, dip = (q[..., DOF_INDEX[f"{finger}_{d}"]] for d in ("abd", "mcp", "pip", "dip"))
+    shape = q.shape[:-1]
+    meta = np.broadcast_to(metacarpal_frame(f.metacarpal_base, f.mcp), shape + (4, 4))
+    proximal = _fixed(translation=f.mcp) @ _rot(abd, "y") @ _rot(mcp, "z")
+    middle = proximal @ _along_x(f.lengths[0]) @ _rot(pip, "z")
+    distal = middle @ _along_x(f.lengths[1]) @ _rot(dip, "z")
+    return {f"{finger}_metacarpal": meta, f"{finger}_proximal": proximal,
+            f"{finger}_middle": middle, f"{finger}_distal": distal}
+
+
+def thumb_frames(model: HandModel, q, tr_offset=None):
+    """Right-hand frames of the thumb (thesis 3.3.1, D_MCP^TM as a proper rotation)."""
+    t = model.thumb
+    tr, tm, mcp, tw, ip = (q[..., DOF_INDEX[f"thumb_{d}"]] for d in ("tr", "tm", "mcp", "tw", "ip"))
+    offset = t.tr_offset if tr_offset is None else tr_offset
+    base = _fixed(t.base_rotation, t.cmc)
+    roll = base @ _fixed(THESIS_TR_AXES) @ _rot(tr, "z")
+    metacarpal = roll @ _along_x(offset) @ _fixed(THESIS_TM_AXES) @ _rot(tm, "z")
+    proximal = metacarpal @ _along_x(t.lengths[0]) @ _rot(tw, "x") @ _rot(mcp, "z")
+    distal = proximal @ _along_x(t.lengths[1]) @ _rot(ip, "z")
+    return {"thumb_metacarpal": metacarpal, "thumb_proximal": proximal, "thumb_distal": distal}
+
+
+def forward_kinematics(model: HandModel, angles) -> HandPose:
+    """Frames of all segments for joint angles (..., n_dof) in radians, order DOF_NAMES."""
+    q = np.asarray(angles, dtype=float)
+    frames = thumb_frames(model, q)
+    for finger in FINGERS:
+        frames.update(finger_frames(model, finger, q))
+    if model.side == "LEFT":
+        frames = {k: _MIRROR @ v @ _MIRROR for k, v in frames.items()}
+    return HandPose(model, {s: frames[s] for s in SEGMENTS})
+
+
+def capsules(model: HandModel, angles):
+    """Skin capsules (heads (..., S, 3), tails (..., S, 3), radii (S,)) in SEGMENTS order."""
+    pose = forward_kinematics(model, angles)
+    heads = np.stack([pose.head(s) for s in SEGMENTS], axis=-2)
+    tails = np.stack([pose.tail(s) for s in SEGMENTS], axis=-2)
+    radii = np.array([segment_radius(model, s) for s in SEGMENTS])
+    return heads, tails, radii

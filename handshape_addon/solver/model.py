@@ -1,0 +1,238 @@
+"""The hand model: `rigs/*.toml` read, checked and scaled to a hand length.
+
+Nothing from the file is evaluated: every value is checked for type, sign and range
+before use, and a bad value raises `ModelError` naming the file, the key and the value.
+"""
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+FINGERS = ("index", "middle", "ring", "little")
+DIGITS = ("thumb",) + FINGERS
+SIDES = ("RIGHT", "LEFT")
+HAND_LENGTH_RANGE = (0.05, 0.40)
+
+DEFAULT_RIG_FILE = Path(__file__).resolve().parents[2] / "rigs" / "human_hand.toml"
+
+FINGER_DOFS = ("abd", "mcp", "pip", "dip")
+THUMB_DOFS = ("tr", "tm", "mcp", "tw", "ip")
+DOF_NAMES = tuple(f"{f}_{d}" for f in FINGERS for d in FINGER_DOFS) + tuple(
+    f"thumb_{d}" for d in THUMB_DOFS
+)
+DOF_INDEX = {name: i for i, name in enumerate(DOF_NAMES)}
+
+
+class ModelError(ValueError):
+    """A hand model file that cannot be used, with the file, key and value at fault."""
+
+    def __init__(self, path, key, value, problem):
+        self.path, self.key, self.value, self.problem = str(path), key, value, problem
+        shown = repr(value)
+        if len(shown) > 60:
+            shown = shown[:57] + "..."
+        where = f"{self.path}: key '{key}'" if key else self.path
+        super().__init__(f"{where}" + (f" = {shown}" if value is not _MISSING else "") + f": {problem}")
+
+
+_MISSING = object()
+
+
+@dataclass(frozen=True)
+class FingerModel:
+    name: str
+    metacarpal_base: np.ndarray  # (3,) m in H
+    mcp: np.ndarray              # (3,) m in H
+    lengths: tuple               # proximal, middle, distal (m)
+    radii: tuple                 # metacarpal, proximal, middle, distal skin radii (m)
+
+
+@dataclass(frozen=True)
+class ThumbModel:
+    cmc: np.ndarray              # (3,) m in H
+    base_rotation: np.ndarray    # (3, 3) thesis base frame axes in H
+    tr_offset: float             # thesis L_T-1 (m)
+    lengths: tuple               # metacarpal, proximal, distal (m)
+    radii: tuple                 # metacarpal, proximal, distal skin radii (m)
+
+
+@dataclass(frozen=True)
+class HandModel:
+    source: str
+    hand_length: float
+    side: str
+    fingers: dict
+    thumb: ThumbModel
+    palm_half_thickness: float
+    limits: np.ndarray                  # (n_dof, 2) radians, order of DOF_NAMES
+    dip_per_pip: float
+    mcp_difference: tuple = field(default=())  # ((finger_a, finger_b, lo, hi) radians)
+
+    @property
+    def mirror(self) -> float:
+        """+1 for the right hand, -1 for the left (the sign of H's z axis)."""
+        return 1.0 if self.side == "RIGHT" else -1.0
+
+    def clamp(self, angles):
+        """Angles (..., n_dof) radians clipped into the joint limits."""
+        return np.clip(angles, self.limits[:, 0], self.limits[:, 1])
+
+    def within_limits(self, angles, tol=1e-9):
+        a = np.asarray(angles)
+        return np.all((a >= self.limits[:, 0] - tol) & (a <= self.limits[:, 1] + tol), axis=-1)
+
+    def couple_dip(self, angles):
+        """Angles with every finger's DIP set to dip_per_pip times its PIP."""
+        a = np.array(angles, dtype=float, copy=True)
+        for f in FINGERS:
+            a[..., DOF_INDEX[f"{f}_dip"]] = self.dip_per_pip * a[..., DOF_INDEX[f"{f}_pip"]]
+        return a
+
+    def mcp_inequalities_hold(self, angles):
+        a = np.asarray(angles)
+        ok = np.ones(a.shape[:-1], dtype=bool)
+        for first, second, lo, hi in self.mcp_difference:
+            d = a[..., DOF_INDEX[f"{first}_mcp"]] - a[..., DOF_INDEX[f"{second}_mcp"]]
+            ok &= (d > lo) & (d < hi)
+        return ok
+
+    def zero_pose(self):
+        return np.zeros(len(DOF_NAMES))
+
+
+def rotation_xyz(degrees):
+    """Rotation matrix for fixed-axis rotations about x, then y, then z (degrees)."""
+    ax, ay, az = np.radians(degrees)
+    cx, sx, cy, sy, cz, sz = math.cos(ax), math.sin(ax), math.cos(ay), math.sin(ay), math.cos(az), math.sin(az)
+    rx = np.array([[1, 0, 0], [0, cx, -sx], [0, sx, cx]])
+    ry = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
+    rz = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]])
+    return rz @ ry @ rx
+
+
+class _Reader:
+    """Typed access to the parsed TOML that names the dotted key on every failure."""
+
+    def __init__(self, path, data):
+        self.path, self.data = path, data
+
+    def _get(self, key):
+        node = self.data
+        for part in key.split("."):
+            if not isinstance(node, dict) or part not in node:
+                raise ModelError(self.path, key, _MISSING, "missing")
+            node = node[part]
+        return node
+
+    def number(self, key, positive=False, nonnegative=False, node=_MISSING):
+        v = self._get(key) if node is _MISSING else node
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise ModelError(self.path, key, v, f"expected a number, got {type(v).__name__}")
+        v = float(v)
+        if not math.isfinite(v):
+            raise ModelError(self.path, key, v, "expected a finite number")
+        if positive and v <= 0:
+            raise ModelError(self.path, key, v, "expected a positive number")
+        if nonnegative and v < 0:
+            raise ModelError(self.path, key, v, "expected a number >= 0")
+        return v
+
+    def vector(self, key, n, positive=False, node=_MISSING):
+        v = self._get(key) if node is _MISSING else node
+        if not isinstance(v, list) or len(v) != n:
+            raise ModelError(self.path, key, v, f"expected a list of {n} numbers")
+        return [self.number(f"{key}[{i}]", positive=positive, node=x) for i, x in enumerate(v)]
+
+    def table_list(self, key):
+        v = self._get(key)
+        if not isinstance(v, list) or not all(isinstance(x, dict) for x in v):
+            raise ModelError(self.path, key, v, "expected an array of tables ([[...]])")
+        return v
+
+
+def load_model(path=None, hand_length=None, side="RIGHT") -> HandModel:
+    """Read and check a hand model file, scaled to `hand_length` metres, for one side."""
+    path = Path(path) if path else DEFAULT_RIG_FILE
+    if side not in SIDES:
+        raise ValueError(f"unknown side {side!r}: use one of {', '.join(SIDES)}")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ModelError(path, None, _MISSING, "hand model file not found") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ModelError(path, None, _MISSING, f"cannot read the hand model file ({exc})") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ModelError(path, None, _MISSING, f"not valid TOML ({exc})") from None
+    r = _Reader(path, data)
+
+    reference = r.number("hand.reference_length", positive=True)
+    if hand_length is None:
+        hand_length = r.number("hand.default_length", positive=True)
+    hand_length = float(hand_length)
+    lo, hi = HAND_LENGTH_RANGE
+    if not (math.isfinite(hand_length) and lo <= hand_length <= hi):
+        raise ValueError(f"hand length {hand_length!r} m is outside {lo:.2f}-{hi:.2f} m")
+    hl = hand_length
+    radius_scale = 1e-3 * hl / reference
+    palm = r.number("hand.palm_half_thickness_mm", positive=True) * radius_scale
+
+    fingers = {}
+    for f in FINGERS:
+        k = f"fingers.{f}"
+        base = np.array(r.vector(f"{k}.metacarpal_base", 3)) * hl
+        mcp = np.array(r.vector(f"{k}.mcp", 3)) * hl
+        if np.linalg.norm(mcp - base) < 1e-3 * hl:
+            raise ModelError(path, f"{k}.mcp", r._get(f"{k}.mcp"), "must lie away from metacarpal_base")
+        lengths = tuple(r.number(f"{k}.{s}", positive=True) * hl for s in ("proximal", "middle", "distal"))
+        radii = tuple(x * radius_scale for x in r.vector(f"{k}.radius_mm", 3, positive=True))
+        fingers[f] = FingerModel(f, base, mcp, lengths, (palm,) + radii)
+
+    thumb = ThumbModel(
+        cmc=np.array(r.vector("thumb.cmc", 3)) * hl,
+        base_rotation=rotation_xyz(r.vector("thumb.base_rotation_deg", 3)),
+        tr_offset=r.number("thumb.tr_offset", nonnegative=True) * hl,
+        lengths=tuple(r.number(f"thumb.{s}", positive=True) * hl for s in ("metacarpal", "proximal", "distal")),
+        radii=tuple(x * radius_scale for x in r.vector("thumb.radius_mm", 3, positive=True)),
+    )
+    if thumb.tr_offset > 0:
+        raise ModelError(path, "thumb.tr_offset", r._get("thumb.tr_offset"),
+                         "the rig puts the TR and TM axes through the CMC: use 0 and move thumb.cmc instead")
+
+    limits = np.empty((len(DOF_NAMES), 2))
+    for i, dof in enumerate(DOF_NAMES):
+        a, b = r.vector(f"limits.{dof}", 2)
+        if a > b:
+            raise ModelError(path, f"limits.{dof}", [a, b], "minimum is greater than maximum")
+        if a < -180 or b > 180:
+            raise ModelError(path, f"limits.{dof}", [a, b], "limits must lie within -180..180 degrees")
+        limits[i] = np.radians([a, b])
+
+    dip_per_pip = r.number("coupling.dip_per_pip", nonnegative=True)
+    if dip_per_pip > 1.5:
+        raise ModelError(path, "coupling.dip_per_pip", dip_per_pip, "expected a ratio between 0 and 1.5")
+    inequalities = []
+    for i, entry in enumerate(r.table_list("coupling.mcp_difference")):
+        k = f"coupling.mcp_difference[{i}]"
+        pair = entry.get("fingers", _MISSING)
+        if pair is _MISSING:
+            raise ModelError(path, f"{k}.fingers", _MISSING, "missing")
+        if not (isinstance(pair, list) and len(pair) == 2 and all(p in FINGERS for p in pair) and pair[0] != pair[1]):
+            raise ModelError(path, f"{k}.fingers", pair, f"expected two different fingers of {', '.join(FINGERS)}")
+        if "range" not in entry:
+            raise ModelError(path, f"{k}.range", _MISSING, "missing")
+        a, b = r.vector(f"{k}.range", 2, node=entry["range"])
+        if a >= b:
+            raise ModelError(path, f"{k}.range", [a, b], "lower bound must be below upper bound")
+        inequalities.append((pair[0], pair[1], math.radians(a), math.radians(b)))
+
+    return HandModel(
+        source=str(path), hand_length=hl, side=side, fingers=fingers, thumb=thumb,
+        palm_half_thickness=palm, limits=limits, dip_per_pip=dip_per_pip,
+        mcp_difference=tuple(inequalities),
+    )
