@@ -1,0 +1,182 @@
+"""Build the hand armature in Blender from the bpy-free bone specs (bone names, never
+EditBone references, cross the Edit Mode boundary)."""
+from __future__ import annotations
+
+import bpy
+from mathutils import Matrix, Vector
+
+from .solver import rig_layout
+from .solver.geometry import capsule_mesh
+from .solver.model import DOF_INDEX, HandModel
+
+LIMIT_CONSTRAINT = "Joint limits"
+DIP_CONSTRAINT = "DIP coupling"
+DIP_PROPERTY = "dip_coupling"
+SKIN_MATERIAL = "Handshape Skin"
+DIGIT_PALETTES = {None: "THEME08", "thumb": "THEME01", "index": "THEME03", "middle": "THEME04",
+                  "ring": "THEME09", "little": "THEME06"}
+SKIN_COLOR = (0.80, 0.57, 0.46, 1.0)
+
+
+def _matrix(spec):
+    m = Matrix.Identity(4)
+    for r in range(3):
+        for c in range(3):
+            m[r][c] = float(spec.matrix[r, c])
+        m[r][3] = float(spec.head[r])
+    return m
+
+
+def build_hand(context, model: HandModel, name: str, location) -> bpy.types.Object:
+    """Create the armature and its skins in the active collection; return the armature.
+
+    On any failure everything created so far is removed, so the scene is left as it was.
+    """
+    created = []
+    try:
+        return _build(context, model, name, location, created)
+    except Exception:
+        for block in reversed(created):
+            _remove(block)
+        raise
+
+
+def _remove(block):
+    collection = {bpy.types.Object: bpy.data.objects, bpy.types.Armature: bpy.data.armatures,
+                  bpy.types.Mesh: bpy.data.meshes, bpy.types.Material: bpy.data.materials}
+    for kind, data in collection.items():
+        if isinstance(block, kind) and block.name in data:
+            data.remove(block)
+
+
+def _build(context, model, name, location, created):
+    specs = rig_layout.bone_specs(model)
+    arm_data = bpy.data.armatures.new(name)
+    created.append(arm_data)
+    arm = bpy.data.objects.new(name, arm_data)
+    created.append(arm)
+    arm.location = location
+    context.collection.objects.link(arm)
+    arm_data.display_type = "OCTAHEDRAL"
+    arm.show_in_front = True
+
+    for obj in context.view_layer.objects:
+        obj.select_set(False)
+    context.view_layer.objects.active = arm
+    arm.select_set(True)
+    bpy.ops.object.mode_set(mode="EDIT")
+    try:
+        for spec in specs:
+            eb = arm_data.edit_bones.new(spec.name)
+            eb.head = (0.0, 0.0, 0.0)
+            eb.tail = (0.0, spec.length, 0.0)
+            eb.matrix = _matrix(spec)
+            eb.use_deform = spec.radius is not None
+            if spec.parent:
+                eb.parent = arm_data.edit_bones[spec.parent]
+                eb.use_connect = spec.connected
+    finally:
+        bpy.ops.object.mode_set(mode="OBJECT")
+
+    collections = {}
+    for spec in specs:
+        label = rig_layout.DIGIT_LABELS.get(spec.digit, "Hand")
+        if label not in collections:
+            collections[label] = arm_data.collections.new(label)
+        bone = arm_data.bones[spec.name]
+        collections[label].assign(bone)
+        bone.color.palette = DIGIT_PALETTES[spec.digit]
+        if spec.radius is not None:
+            bone["radius"] = spec.radius
+
+    arm[DIP_PROPERTY] = True
+    arm.id_properties_ui(DIP_PROPERTY).update(
+        description="Finger DIP joints follow 2/3 of the PIP flexion (thesis 3.2); off: each DIP is free")
+    for spec in specs:
+        _setup_pose_bone(arm, spec, model)
+
+    material = bpy.data.materials.get(SKIN_MATERIAL)
+    if material is None:
+        material = bpy.data.materials.new(SKIN_MATERIAL)
+        created.append(material)
+        material.diffuse_color = SKIN_COLOR
+    for spec in specs:
+        if spec.radius is not None:
+            _add_skin(context, arm, spec, material, created)
+
+    hs = arm.handshape
+    hs.is_hand = True
+    hs.hand_length = model.hand_length
+    hs.side = model.side
+    hs.rig_file = model.source
+    return arm
+
+
+def _setup_pose_bone(arm, spec, model):
+    pb = arm.pose.bones[spec.name]
+    pb.rotation_mode = spec.rotation_mode
+    if spec.segment == rig_layout.ROOT:
+        return
+    pb.lock_location = (True, True, True)
+    pb.lock_scale = (True, True, True)
+    pb.lock_rotation = tuple(c in spec.locked for c in range(3))
+    if spec.segment.endswith("_distal") and spec.digit != "thumb":
+        _add_dip_coupling(arm, pb, spec, model)
+    con = pb.constraints.new("LIMIT_ROTATION")
+    con.name = LIMIT_CONSTRAINT
+    con.owner_space = "LOCAL"
+    for c, axis in enumerate("xyz"):
+        lo, hi = spec.limits[c]
+        setattr(con, f"use_limit_{axis}", True)
+        setattr(con, f"min_{axis}", lo)
+        setattr(con, f"max_{axis}", hi)
+
+
+def _add_dip_coupling(arm, pb, spec, model):
+    middle = rig_layout.bone_name(f"{spec.digit}_middle", model.side)
+    pip_max = float(model.limits[DOF_INDEX[f"{spec.digit}_pip"], 1])
+    con = pb.constraints.new("TRANSFORM")
+    con.name = DIP_CONSTRAINT
+    con.target = arm
+    con.subtarget = middle
+    con.owner_space = con.target_space = "LOCAL"
+    con.map_from = con.map_to = "ROTATION"
+    con.from_min_x_rot, con.from_max_x_rot = 0.0, pip_max
+    con.to_min_x_rot, con.to_max_x_rot = 0.0, model.dip_per_pip * pip_max
+    con.map_to_x_from = con.map_to_y_from = con.map_to_z_from = "X"
+    con.mix_mode_rot = "REPLACE"
+    fcurve = con.driver_add("influence")
+    driver = fcurve.driver
+    driver.type = "AVERAGE"
+    var = driver.variables.new()
+    var.name = "coupled"
+    var.type = "SINGLE_PROP"
+    var.targets[0].id_type = "OBJECT"
+    var.targets[0].id = arm
+    var.targets[0].data_path = f'["{DIP_PROPERTY}"]'
+
+
+def _add_skin(context, arm, spec, material, created):
+    verts, faces = capsule_mesh(spec.length, spec.radius)
+    mesh = bpy.data.meshes.new(f"{arm.name} skin {spec.name}")
+    created.append(mesh)
+    mesh.from_pydata([tuple(v) for v in verts], [], faces)
+    mesh.polygons.foreach_set("use_smooth", [True] * len(mesh.polygons))
+    mesh.materials.append(material)
+    mesh.update()
+    obj = bpy.data.objects.new(f"{arm.name} skin {spec.name}", mesh)
+    created.append(obj)
+    context.collection.objects.link(obj)
+    obj.parent = arm
+    obj.parent_type = "BONE"
+    obj.parent_bone = spec.name
+    # A bone child sits at the bone's tail: move it back so its mesh is in bone space.
+    obj.matrix_parent_inverse = Matrix.Translation(Vector((0.0, -spec.length, 0.0)))
+    obj.hide_select = True
+    obj.handshape.skin_of = spec.name
+    return obj
+
+
+def skins(arm):
+    """{bone name: skin object} of a hand."""
+    return {o.handshape.skin_of: o for o in arm.children if o.handshape.skin_of}
