@@ -1,0 +1,152 @@
+#!/usr/bin/env python3
+"""The two commands of a fresh machine (Python 3.11 with pip and venv is all it needs):
+
+    python3 run.py demo    set up the bpy venv and run the headless demo (writes out/)
+    python3 run.py test    set up everything and run the whole test suite
+
+Venvs live in .venv-bpy42 (bpy 4.2 LTS, numpy<2, no scipy: the packaging test installs the
+built extension there and takes scipy from its bundled wheel; the other tests get scipy
+from .venv-bpy42/extras) and .venv-bpy50 (bpy 5.0.1, scipy). The real Blender 4.3 runs
+in the chroot of ../shared/tools/real-blender.sh when it is available.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent
+TEST_TOOLS = ["pytest==8.3.*", "hypothesis==6.*"]
+SCIPY = "scipy==1.15.3"
+VENVS = {
+    "bpy42": {"packages": ["bpy==4.2.*", "numpy<2"] + TEST_TOOLS, "extras": [SCIPY]},
+    "bpy50": {"packages": ["bpy==5.0.1", SCIPY] + TEST_TOOLS, "extras": []},
+}
+REAL_BLENDER_CANDIDATES = [ROOT.parent / "shared/tools/real-blender.sh", Path("/work/shared/tools/real-blender.sh")]
+
+
+def log(msg):
+    print(f"[run.py] {msg}", flush=True)
+
+
+def python311():
+    if sys.version_info[:2] == (3, 11):
+        return sys.executable
+    found = shutil.which("python3.11")
+    if not found:
+        sys.exit("run.py needs Python 3.11 (the Python of the bpy wheels): install it or run with python3.11")
+    return found
+
+
+def venv_python(name):
+    return ROOT / f".venv-{name}" / "bin" / "python"
+
+
+def ensure_venv(name):
+    """Create the venv once; a stamp file records the package set it was made with."""
+    spec = VENVS[name]
+    path = ROOT / f".venv-{name}"
+    stamp = path / "handshape-packages.txt"
+    wanted = "\n".join(spec["packages"] + ["extras:"] + spec["extras"])
+    if stamp.exists() and stamp.read_text() == wanted:
+        return venv_python(name)
+    log(f"setting up {path.name}: {' '.join(spec['packages'])}")
+    if path.exists():
+        shutil.rmtree(path)
+    subprocess.run([python311(), "-m", "venv", str(path)], check=True)
+    pip = [str(venv_python(name)), "-m", "pip", "install", "-q", "--disable-pip-version-check"]
+    subprocess.run(pip + spec["packages"], check=True)
+    if spec["extras"]:
+        subprocess.run(pip + ["--target", str(path / "extras"), "--no-deps"] + spec["extras"], check=True)
+    stamp.write_text(wanted)
+    return venv_python(name)
+
+
+def test_env(name, with_extras=True):
+    env = dict(os.environ)
+    env.pop("PYTHONPATH", None)
+    home = tempfile.mkdtemp(prefix=f"handshape-{name}-home-")
+    env.update(HOME=home, BLENDER_USER_RESOURCES=home, PYTHONDONTWRITEBYTECODE="1")
+    extras = ROOT / f".venv-{name}" / "extras"
+    if with_extras and extras.exists():
+        env["PYTHONPATH"] = str(extras)
+    return env
+
+
+def real_blender_script():
+    explicit = os.environ.get("REAL_BLENDER_SH")
+    for candidate in ([Path(explicit)] if explicit else []) + REAL_BLENDER_CANDIDATES:
+        if candidate.exists():
+            return candidate
+    return None
+
+
+def cmd_demo(args):
+    py = ensure_venv("bpy50")
+    subprocess.run([str(py), str(ROOT / "scripts/demo.py"), "--out", str(ROOT / "out")],
+                   env=test_env("bpy50"), check=True, cwd=ROOT)
+
+
+def cmd_test(args):
+    results = []
+
+    def stage(label, command, env=None, cwd=ROOT):
+        log(f"== {label}: {' '.join(map(str, command))}")
+        t0 = time.monotonic()
+        code = subprocess.run([str(c) for c in command], env=env, cwd=cwd).returncode
+        results.append((label, code, time.monotonic() - t0))
+        return code
+
+    py42, py50 = ensure_venv("bpy42"), ensure_venv("bpy50")
+    pytest_args = ["-q", "-p", "no:cacheprovider"] + (["-x"] if args.fail_fast else [])
+    stage("solver (plain pytest, no bpy)", [py50, "-m", "pytest", *pytest_args, "tests/solver"], test_env("bpy50"))
+    stage("blender tests, bpy 4.2", [py42, "-m", "pytest", *pytest_args, "tests/blender"], test_env("bpy42"))
+    stage("blender tests, bpy 5.0.1", [py50, "-m", "pytest", *pytest_args, "tests/blender"], test_env("bpy50"))
+    stage("packaging: build linux-x64", [py42, "build.py", "--platform", "linux-x64"], test_env("bpy42"))
+    stage("packaging: validate and install into bpy 4.2 without scipy",
+          [py42, "-m", "pytest", *pytest_args, "tests/packaging"], test_env("bpy42", with_extras=False))
+
+    script = real_blender_script()
+    if script and os.geteuid() == 0:
+        stage("real Blender: set up chroot", ["bash", script, "setup"])
+        stage("real Blender: test tools", ["bash", script, "run", "bash", "-c",
+                                           "python3 -c 'import pytest, hypothesis' 2>/dev/null || "
+                                           "(apt-get install -y -qq --no-install-recommends python3-pytest "
+                                           "python3-hypothesis >/dev/null)"])
+        stage("real Blender 4.3: blender -b tests", ["bash", script, "run", "blender", "-b", "--factory-startup",
+                                                     "--python", "tests/blender_main.py", "--", *pytest_args,
+                                                     "tests/blender"])
+    elif args.real_blender == "require":
+        results.append(("real Blender (needs root and real-blender.sh)", 1, 0.0))
+    else:
+        log("real Blender: skipped (needs root and ../shared/tools/real-blender.sh)")
+
+    log("summary:")
+    for label, code, seconds in results:
+        log(f"  {'PASS' if code == 0 else 'FAIL'}  {seconds:6.1f} s  {label}")
+    failed = [r for r in results if r[1] != 0]
+    sys.exit(1 if failed else 0)
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    sub.add_parser("demo", help="headless demo: out/demo.blend and out/demo.png").set_defaults(func=cmd_demo)
+    t = sub.add_parser("test", help="the whole test suite")
+    t.add_argument("--real-blender", choices=["auto", "require"], default="auto",
+                   help="require: fail when the real Blender chroot cannot run (CI)")
+    t.add_argument("--fail-fast", action="store_true")
+    t.set_defaults(func=cmd_test)
+    sub.add_parser("setup", help="only create the venvs").set_defaults(
+        func=lambda a: [ensure_venv(n) for n in VENVS])
+    args = parser.parse_args()
+    args.func(args)
+
+
+if __name__ == "__main__":
+    main()
