@@ -24,11 +24,11 @@ DEMO_POSE = {
     "middle_abd": 0, "middle_mcp": 42, "middle_pip": 52,
     "ring_abd": 4, "ring_mcp": 50, "ring_pip": 60,
     "little_abd": 10, "little_mcp": 58, "little_pip": 66,
-    "thumb_tr": 55, "thumb_tm": 12, "thumb_mcp": 20, "thumb_tw": 0, "thumb_ip": 25,
+    "thumb_tr": 70, "thumb_tm": 25, "thumb_mcp": 25, "thumb_tw": 0, "thumb_ip": 30,
 }
 
 
-def frame_camera(scene, objects, direction=Vector((0.35, 1.0, 0.6)), margin=0.8):
+def frame_camera(scene, objects, direction=Vector((1.0, 0.8, 0.45)), margin=0.75):
     points = [o.matrix_world @ Vector(c) for o in objects for c in o.bound_box]
     lo = Vector(tuple(min(p[i] for p in points) for i in range(3)))
     hi = Vector(tuple(max(p[i] for p in points) for i in range(3)))
