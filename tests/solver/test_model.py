@@ -112,3 +112,14 @@ def test_bad_hand_length_and_side():
         load_model(hand_length=float("nan"))
     with pytest.raises(ValueError, match="RIGHT, LEFT"):
         load_model(side="MIDDLE")
+
+
+def test_solver_imports_without_blender():
+    import subprocess
+    import sys
+    from pathlib import Path
+    code = ("import sys; sys.modules['bpy'] = None; sys.modules['mathutils'] = None; "
+            "import handshape_addon.solver as s; s.forward_kinematics(s.load_model(), s.load_model().zero_pose())")
+    out = subprocess.run([sys.executable, "-c", code], cwd=Path(__file__).resolve().parents[2],
+                         capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
