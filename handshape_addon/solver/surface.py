@@ -125,7 +125,8 @@ class Box(_Placed):
 
     def _local_closest(self, p):
         q = np.abs(p) - self.half
-        is_out = (q > 0).any(axis=-1)
+        # Points within rounding of a face count as on it: their normal is the face's.
+        is_out = q.max(axis=-1) > 1e-12
         clamped = np.clip(p, -self.half, self.half)
         out_n = _normalize(p - clamped)
         # Inside: push to the nearest face.
@@ -135,9 +136,6 @@ class Box(_Placed):
         np.put_along_axis(in_q, axis[..., None], (sign * self.half[axis])[..., None], -1)
         in_n = np.zeros_like(p)
         np.put_along_axis(in_n, axis[..., None], sign[..., None], -1)
-        # A point exactly on the surface: the face of its largest coordinate ratio.
-        on = ~is_out & (np.abs(q.max(axis=-1)) < 1e-12)
-        out_n = np.where(on[..., None], in_n, out_n)
         return np.where(is_out[..., None], clamped, in_q), np.where(is_out[..., None], out_n, in_n)
 
     def _local_exit(self, p, d):

@@ -1,0 +1,58 @@
+"""Small vectorised geometry used by the planner: rotations and segment distances."""
+import numpy as np
+
+
+def normalize(v):
+    return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-12)
+
+
+def rotation_between(a, b):
+    """Rotations (..., 3, 3) taking unit vectors a to unit vectors b (Rodrigues, antiparallel safe)."""
+    a, b = normalize(np.asarray(a, float)), normalize(np.asarray(b, float))
+    v = np.cross(a, b)
+    c = np.einsum("...i,...i", a, b)
+    # For a and b opposite, turn by pi about any axis perpendicular to a.
+    helper = np.where(np.abs(a[..., :1]) < 0.9, [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
+    perp = normalize(np.cross(a, helper))
+    k = np.where((c < -1 + 1e-9)[..., None], perp, v)
+    s2 = np.einsum("...i,...i", k, k)
+    kx = skew(k)
+    factor = np.where(c < -1 + 1e-9, 2.0 / np.maximum(s2, 1e-12), 1.0 / (1.0 + np.maximum(c, -1 + 1e-9)))
+    eye = np.broadcast_to(np.eye(3), kx.shape)
+    opposite = (c < -1 + 1e-9)[..., None, None]
+    return np.where(opposite, eye + factor[..., None, None] * (kx @ kx), eye + kx + factor[..., None, None] * (kx @ kx))
+
+
+def axis_angle(axis, angle):
+    axis = normalize(np.asarray(axis, float))
+    kx = skew(axis)
+    angle = np.asarray(angle, float)[..., None, None]
+    return np.eye(3) + np.sin(angle) * kx + (1 - np.cos(angle)) * (kx @ kx)
+
+
+def skew(k):
+    z = np.zeros(k.shape[:-1])
+    return np.stack([np.stack([z, -k[..., 2], k[..., 1]], -1),
+                     np.stack([k[..., 2], z, -k[..., 0]], -1),
+                     np.stack([-k[..., 1], k[..., 0], z], -1)], -2)
+
+
+def segment_distance(p1, q1, p2, q2):
+    """Distance between segments p1-q1 and p2-q2 (arrays (..., 3)), after Ericson (2005) 5.1.9."""
+    d1, d2, r = q1 - p1, q2 - p2, p1 - p2
+    a = np.einsum("...i,...i", d1, d1)
+    e = np.einsum("...i,...i", d2, d2)
+    f = np.einsum("...i,...i", d2, r)
+    c = np.einsum("...i,...i", d1, r)
+    b = np.einsum("...i,...i", d1, d2)
+    denom = a * e - b * b
+    s = np.where(denom > 1e-18, np.clip((b * f - c * e) / np.where(denom > 1e-18, denom, 1.0), 0, 1), 0.0)
+    t = (b * s + f) / np.maximum(e, 1e-18)
+    s = np.where(t < 0, np.clip(-c / np.maximum(a, 1e-18), 0, 1), np.where(t > 1, np.clip((b - c) / np.maximum(a, 1e-18), 0, 1), s))
+    t = np.clip(t, 0, 1)
+    return np.linalg.norm(p1 + d1 * s[..., None] - (p2 + d2 * t[..., None]), axis=-1)
+
+
+def transform_points(matrix, points):
+    """Apply (..., 4, 4) transforms to points (..., 3)."""
+    return np.einsum("...ij,...j->...i", matrix[..., :3, :3], points) + matrix[..., :3, 3]

@@ -1,0 +1,133 @@
+"""Analytic inverse kinematics of one digit, vectorised over targets.
+
+Both chains are planar once their out-of-plane joint is fixed (thesis 3.3): a finger
+moves in the plane through its MCP that `f_abd` turns about the palmar axis; with DIP =
+2/3 PIP, the distance from the MCP to any point of the finger depends on the PIP alone
+and decreases monotonically with it, so the PIP comes from a table lookup and the MCP
+from one angle difference. The thumb (with `thumb_tw` = 0) moves in the plane through
+the TR axis that `thumb_tr` turns; its three flexions (TM, MCP, IP) are a planar 3R chain,
+solved in closed form once the orientation of the distal phalanx is chosen from the
+desired pad normal.
+
+All targets are in the hand frame H of the RIGHT hand: callers mirror left-hand points
+(z -> -z) first, as the kinematics do.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .kinematics import THESIS_TM_AXES, THESIS_TR_AXES
+from .model import DOF_INDEX, HandModel
+
+_TABLE = 512
+
+
+def _wrap(a):
+    return (a + np.pi) % (2 * np.pi) - np.pi
+
+
+def _in(a, limits):
+    return (a >= limits[0] - 1e-9) & (a <= limits[1] + 1e-9)
+
+
+def finger_ik(model: HandModel, finger: str, targets, s, segment="distal"):
+    """Joint angles putting the axis point at fraction `s` of `segment` (distal or middle) on `targets`.
+
+    Returns (angles (..., 4) as abd, mcp, pip, dip; reachable (...,) bool; within_limits (...,) bool).
+    Unreachable targets get the closest reachable PIP (fully flexed or straight).
+    """
+    f = model.fingers[finger]
+    L1, L2, L3 = f.lengths
+    k = model.dip_per_pip
+    lim = {d: model.limits[DOF_INDEX[f"{finger}_{d}"]] for d in ("abd", "mcp", "pip", "dip")}
+    d = np.asarray(targets, float) - f.mcp
+    # A point curled behind the MCP lies in the finger plane at negative in-plane x: the
+    # plane's angle is then the other branch of the arctangent.
+    abd = np.arctan2(-d[..., 2], d[..., 0])
+    u = np.hypot(d[..., 0], d[..., 2])
+    flip = ~_in(abd, lim["abd"]) & _in(_wrap(abd + np.pi), lim["abd"])
+    abd = np.where(flip, _wrap(abd + np.pi), abd)
+    u = np.where(flip, -u, u)
+    v = d[..., 1]
+    rho = np.hypot(u, v)
+
+    if segment == "distal":
+        def point(pip):
+            a, b = pip, (1 + k) * pip
+            qx = L1 + L2 * np.cos(a) + s * L3 * np.cos(b)
+            qy = L2 * np.sin(a) + s * L3 * np.sin(b)
+            return qx, qy, -L2 * np.sin(a) - (1 + k) * s * L3 * np.sin(b), L2 * np.cos(a) + (1 + k) * s * L3 * np.cos(b)
+    elif segment == "middle":
+        def point(pip):
+            return L1 + s * L2 * np.cos(pip), s * L2 * np.sin(pip), -s * L2 * np.sin(pip), s * L2 * np.cos(pip)
+    else:
+        raise ValueError(f"finger IK reaches the distal or middle phalanx, not {segment!r}")
+    pip_grid = np.linspace(lim["pip"][0], lim["pip"][1], _TABLE)
+    gx, gy, _, _ = point(pip_grid)
+    reach = np.hypot(gx, gy)  # decreasing in pip
+    order = np.argsort(reach)
+    pip = np.interp(rho, reach[order], pip_grid[order])
+    reachable = (rho >= reach.min() - 1e-9) & (rho <= reach.max() + 1e-9)
+    for _ in range(2):  # Newton on |point(pip)| = rho, from the table's estimate
+        qx, qy, dqx, dqy = point(pip)
+        r = np.hypot(qx, qy)
+        slope = (qx * dqx + qy * dqy) / np.maximum(r, 1e-12)
+        step = np.where(np.abs(slope) > 1e-9, (r - rho) / np.where(np.abs(slope) > 1e-9, slope, 1.0), 0.0)
+        pip = np.clip(pip - np.where(reachable, step, 0.0), lim["pip"][0], lim["pip"][1])
+    qx, qy, _, _ = point(pip)
+    mcp = _wrap(np.arctan2(v, u) - np.arctan2(qy, qx))
+    dip = k * pip
+    angles = np.stack([abd, mcp, pip, dip], axis=-1)
+    lo = np.array([lim[n][0] for n in ("abd", "mcp", "pip", "dip")])
+    hi = np.array([lim[n][1] for n in ("abd", "mcp", "pip", "dip")])
+    within = np.all((angles >= lo - 1e-9) & (angles <= hi + 1e-9), axis=-1)
+    return angles, reachable, within
+
+
+def thumb_plane(model: HandModel, points):
+    """(tr, in-plane coordinates (..., 2)) of points in H: the plane through the TR axis."""
+    t = model.thumb
+    a = (np.asarray(points, float) - t.cmc) @ t.base_rotation  # base-frame coordinates
+    tr = np.arctan2(a[..., 1], a[..., 2])
+    limits = model.limits[DOF_INDEX["thumb_tr"]]
+    flip = ~_in(tr, limits) & _in(_wrap(tr + np.pi), limits)
+    tr = np.where(flip, _wrap(tr + np.pi), tr)
+    along_roll = a[..., 1] * np.sin(tr) + a[..., 2] * np.cos(tr)
+    return tr, np.stack([along_roll, a[..., 0]], axis=-1)
+
+
+def thumb_ik(model: HandModel, targets, pad_normals, s, tilt=0.0):
+    """Thumb angles putting the distal axis point at fraction `s` on `targets`, pad facing `pad_normals`.
+
+    The distal phalanx is oriented so that its pad normal is the in-plane part of the
+    desired normal, turned by `tilt` radians (the caller searches tilts when the exact
+    orientation is out of reach). Returns (angles (..., 5) as tr, tm, mcp, tw, ip;
+    reachable; within_limits; normal_error (...,) radians between the pad normal and the
+    desired normal).
+    """
+    t = model.thumb
+    L1, L2, L3 = t.lengths
+    tr, p = thumb_plane(model, targets)
+    # Desired normal in base coordinates, then in the plane (roll direction, base x).
+    n_base = np.asarray(pad_normals, float) @ t.base_rotation
+    roll_dir_y, roll_dir_z = np.sin(tr), np.cos(tr)
+    n_plane = np.stack([n_base[..., 1] * roll_dir_y + n_base[..., 2] * roll_dir_z, n_base[..., 0]], axis=-1)
+    distal_angle = np.arctan2(n_plane[..., 1], n_plane[..., 0]) - np.pi / 2 + tilt
+    joint = p - s * L3 * np.stack([np.cos(distal_angle), np.sin(distal_angle)], axis=-1)
+    r2 = np.einsum("...i,...i", joint, joint)
+    c2 = (r2 - L1 ** 2 - L2 ** 2) / (2 * L1 * L2)
+    reachable = np.abs(c2) <= 1.0
+    mcp = np.arccos(np.clip(c2, -1.0, 1.0))
+    tm = _wrap(np.arctan2(joint[..., 1], joint[..., 0]) - np.arctan2(L2 * np.sin(mcp), L1 + L2 * np.cos(mcp)))
+    ip = _wrap(distal_angle - tm - mcp)
+    angles = np.stack([tr, tm, mcp, np.zeros_like(tr), ip], axis=-1)
+    lim = model.limits[[DOF_INDEX[f"thumb_{d}"] for d in ("tr", "tm", "mcp", "tw", "ip")]]
+    within = np.all((angles >= lim[:, 0] - 1e-9) & (angles <= lim[:, 1] + 1e-9), axis=-1)
+    # The pad normal actually reached: in-plane at distal_angle + 90 degrees.
+    pad_plane = np.stack([np.cos(distal_angle + np.pi / 2), np.sin(distal_angle + np.pi / 2)], axis=-1)
+    pad_base = np.stack([pad_plane[..., 1], pad_plane[..., 0] * roll_dir_y, pad_plane[..., 0] * roll_dir_z], axis=-1)
+    cosang = np.einsum("...i,...i", pad_base, n_base) / np.maximum(np.linalg.norm(n_base, axis=-1), 1e-12)
+    return angles, reachable, within, np.arccos(np.clip(cosang, -1.0, 1.0))
+
+
+__all__ = ["finger_ik", "thumb_ik", "thumb_plane", "THESIS_TM_AXES", "THESIS_TR_AXES"]

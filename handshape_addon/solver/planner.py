@@ -1,0 +1,750 @@
+"""Precision grasp planner (thesis ch. 4 and 5.1): pinch, tripod, five-finger and lateral.
+
+The search runs from the object to the hand:
+1. opposition pairs on the object: a thumb contact and the point where the inward normal
+   leaves the object again, with nearly opposite normals (the two virtual fingers of
+   Iberall, thesis 4.3);
+2. hand templates at each pair's width: finger flexions from a small grid, and the thumb
+   solved analytically so that its pad opposes the virtual finger at that width;
+3. wrist poses aligning a template's thumb and virtual-finger contacts to the pair, at
+   several rolls about the opposition axis; a cheap penetration screen keeps the best;
+4. every kept candidate's digits re-solved by analytic IK onto the surface, their skins
+   brought to contact with a signed-distance correction;
+5. exact validation on the skin capsules (SPEC section 3) and ranking by the quality
+   measures.
+Everything is vectorised over candidates; the surface is any `surface.Surface`.
+"""
+from __future__ import annotations
+
+import math
+import time
+from collections import Counter
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import quality
+from .geometry_ops import axis_angle, normalize, rotation_between, segment_distance, transform_points
+from .ik import finger_ik, thumb_ik
+from .kinematics import SEGMENTS, capsules, forward_kinematics, segment_length
+from .model import DOF_INDEX, DOF_NAMES, FINGERS, HandModel
+
+GRASPS = {
+    "PINCH": ("thumb", "index"),
+    "TRIPOD": ("thumb", "index", "middle"),
+    "FIVE_FINGER": ("thumb", "index", "middle", "ring", "little"),
+    "LATERAL": ("thumb", "index"),
+}
+GAP_TOL = 1e-3            # SPEC 3: a contacting segment is within 1 mm of the surface
+PENETRATION_TOL = 1e-3    # SPEC 3: no segment or the palm deeper than 1 mm
+OVERLAP_TOL = 1e-3        # SPEC 3: skins of two digits overlap by at most 1 mm
+OPPOSITION_TOL = math.radians(20.0)  # SPEC 3, after Iberall (thesis 4.3)
+PAD_CONE = math.radians(70.0)        # the object lies on the pad side, not the nail or the tip
+PAIR_NORMAL_TOL = math.radians(20.0)
+
+PAD_S = (0.45, 0.65, 0.85)           # contact along the distal phalanx (fraction of its length)
+LATERAL_S = (0.35, 0.5, 0.65)        # along the index middle phalanx for the key pinch
+THUMB_TILTS = np.radians([0.0, -10.0, 10.0, -20.0, 20.0])
+ROLLS = 10
+PAIRS = 12
+REFINE = 32
+SAMPLES_PER_SEGMENT = 9
+
+# Per grasp, the abductions (degrees) of the grasping fingers in the opposition library.
+TEMPLATE_ABDUCTION = {
+    "PINCH": {"index": 0.0},
+    "TRIPOD": {"index": -3.0, "middle": 3.0},
+    "FIVE_FINGER": {"index": -8.0, "middle": 0.0, "ring": 6.0, "little": 14.0},
+    "LATERAL": {"index": 0.0},
+}
+_MIRROR = np.array([1.0, 1.0, -1.0])
+_SEG_INDEX = {s: i for i, s in enumerate(SEGMENTS)}
+_SEG_DIGIT = np.array([s.split("_")[0] for s in SEGMENTS])
+
+
+@dataclass
+class Contact:
+    digit: str
+    segment: str
+    point: np.ndarray      # world, on the object surface
+    normal: np.ndarray     # world, outward surface normal at the point
+    gap: float             # skin to surface, metres (negative: penetration)
+
+
+@dataclass
+class GraspCandidate:
+    angles: np.ndarray          # (n_dof,) radians, final pose
+    wrist: np.ndarray           # (4, 4) world from hand frame H
+    open_angles: np.ndarray     # (n_dof,) the preshape at peak aperture
+    approach: np.ndarray        # (3,) world direction the wrist travels into the grasp
+    standoff: float             # metres travelled along `approach` at the end of the reach
+    contacts: list
+    metrics: dict
+    valid: bool
+    failures: list = field(default_factory=list)
+
+    def angles_degrees(self):
+        return {d: math.degrees(a) for d, a in zip(DOF_NAMES, self.angles)}
+
+
+@dataclass
+class PlanResult:
+    grasp: str
+    candidates: list            # ranked, best first
+    reason: str | None          # why nothing is valid, or None
+    seconds: float
+    evaluated: int = 0
+
+    @property
+    def best(self):
+        return self.candidates[0] if self.candidates else None
+
+    @property
+    def valid(self):
+        return bool(self.candidates) and self.candidates[0].valid
+
+
+class PlanningError(ValueError):
+    """An input the planner refuses, with the reason for the user."""
+
+
+def aperture_limits(model: HandModel, grasp: str):
+    """(smallest, largest) object width in metres between the thumb and the virtual finger."""
+    lib = opposition_library(model, grasp)
+    return float(lib["width"].min()), float(lib["width"].max())
+
+
+_LIBRARY_CACHE: dict = {}
+
+
+def plan(model: HandModel, surface, grasp="PINCH", mu=0.5, ranking="EPSILON", candidates=5, seed=0) -> PlanResult:
+    """Plan a precision grasp of `surface` by the hand `model`; world = wrist @ H."""
+    t0 = time.perf_counter()
+    if grasp not in GRASPS:
+        raise PlanningError(f"unknown grasp type {grasp!r}: use {', '.join(GRASPS)}")
+    if ranking not in ("EPSILON", "CENTROID"):
+        raise PlanningError(f"unknown ranking {ranking!r}: use EPSILON or CENTROID")
+    if not (0.0 <= mu <= 5.0):
+        raise PlanningError(f"friction {mu} is outside 0-5")
+    w_min, w_max = aperture_limits(model, grasp)
+    narrowest, widest = float(surface.extents[-1]), float(surface.extents[0])
+    if narrowest > w_max:
+        raise PlanningError(f"object too large for a {grasp.lower().replace('_', '-')} grasp: it is "
+                            f"{narrowest * 100:.1f} cm across at its narrowest, this hand spans at most "
+                            f"{w_max * 100:.1f} cm")
+    if widest < w_min:
+        raise PlanningError(f"object too small for a {grasp.lower().replace('_', '-')} grasp: it is at most "
+                            f"{widest * 100:.1f} cm across, this grasp needs at least {w_min * 100:.1f} cm")
+    rng = np.random.default_rng(seed)
+    pairs = _opposition_pairs(surface, rng, w_min, w_max)
+    if pairs is None:
+        return PlanResult(grasp, [], f"no opposing surface points {w_min * 100:.1f}-{w_max * 100:.1f} cm apart "
+                                     "(normals within 20 degrees of opposite)", time.perf_counter() - t0)
+    cands = _screen(model, surface, grasp, pairs)
+    if cands is None:
+        return PlanResult(grasp, [], "no wrist pose keeps the palm and the other digits out of the object",
+                          time.perf_counter() - t0)
+    q = _refine(model, surface, grasp, cands)
+    evaluated = _evaluate(model, surface, grasp, q, cands["wrist"], mu)
+    ranked = _rank(evaluated, ranking, candidates)
+    reason = None
+    if not ranked or not ranked[0].valid:
+        counts = Counter(f.split(":")[0] for c in evaluated for f in c.failures)
+        top = ", ".join(f"{k} ({v} of {len(evaluated)})" for k, v in counts.most_common(3))
+        reason = f"no valid grasp; the constraints that failed most: {top}"
+    return PlanResult(grasp, ranked, reason, time.perf_counter() - t0, len(evaluated))
+
+
+# -- 1. opposition pairs -------------------------------------------------------------------
+
+def _opposition_pairs(surface, rng, w_min, w_max, samples=96):
+    points, normals = surface.sample(samples, rng)
+    exits = surface.exit_point(points, -normals)
+    ok = np.isfinite(exits).all(axis=1)
+    if not ok.any():
+        return None
+    points, normals, exits = points[ok], normals[ok], exits[ok]
+    _, exit_normals = surface.closest(exits)
+    width = np.linalg.norm(exits - points, axis=1)
+    opposed = np.einsum("ij,ij->i", exit_normals, -normals) >= math.cos(PAIR_NORMAL_TOL)
+    ok = opposed & (width >= w_min) & (width <= w_max)
+    if not ok.any():
+        return None
+    points, normals, exits, exit_normals, width = points[ok], normals[ok], exits[ok], exit_normals[ok], width[ok]
+    # Pairs whose chord passes near the centre of mass give small u: try them first, but
+    # keep them apart so the candidates differ.
+    mid = (points + exits) / 2
+    score = np.linalg.norm(mid - surface.centre_of_mass, axis=1)
+    chosen = []
+    for i in np.argsort(score):
+        if all(np.linalg.norm(points[i] - points[j]) > 0.15 * surface.torque_scale for j in chosen):
+            chosen.append(i)
+        if len(chosen) == PAIRS:
+            break
+    c = np.array(chosen)
+    return {"thumb": points[c], "thumb_normal": normals[c], "other": exits[c], "other_normal": exit_normals[c],
+            "width": width[c]}
+
+
+# -- 2. templates ---------------------------------------------------------------------------
+
+def _contact_frames(model, grasp, pose, digit, s):
+    """(axis point, outward pad direction) of a digit's contact segment, in H."""
+    if grasp == "LATERAL" and digit == "index":
+        f = pose.frames["index_middle"]
+        radial = model.mirror * f[..., :3, 2]
+        return f[..., :3, 3] + s * segment_length(model, "index_middle") * f[..., :3, 0], radial
+    f = pose.frames[f"{digit}_distal"]
+    return f[..., :3, 3] + s * segment_length(model, f"{digit}_distal") * f[..., :3, 0], f[..., :3, 1]
+
+
+def contact_segment(grasp, digit):
+    return "index_middle" if (grasp == "LATERAL" and digit == "index") else f"{digit}_distal"
+
+
+def _radius(model, segment):
+    from .kinematics import segment_radius
+    return segment_radius(model, segment)
+
+
+FINGER_GRID = {"mcp": np.linspace(-10, 90, 11), "pip": np.linspace(0, 110, 12)}
+LIBRARY_WIDTHS = np.arange(0.004, 0.16, 0.002)
+LIBRARY_OPPOSITION = math.radians(12.0)
+CONE_ANGLES = np.radians([0.0, 6.0, 12.0])
+CONE_AZIMUTHS = np.radians(np.arange(0, 360, 45))
+# Fingers beyond the index flex a little more than it, as they do in a natural reach
+# (the MCP inequalities of thesis 3.2 allow it).
+SYNERGY_MCP = {"index": 0.0, "middle": 4.0, "ring": 8.0, "little": 12.0}
+
+
+def _cone(axis):
+    """Unit directions (K, D, 3): each axis (K, 3) and directions tilted from it by CONE_ANGLES."""
+    helper = np.where(np.abs(axis[:, :1]) < 0.9, [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
+    e1 = normalize(np.cross(axis, helper))
+    e2 = np.cross(axis, e1)
+    dirs = [axis]
+    for a in CONE_ANGLES[1:]:
+        for b in CONE_AZIMUTHS:
+            dirs.append(math.cos(a) * axis + math.sin(a) * (math.cos(b) * e1 + math.sin(b) * e2))
+    return np.stack(dirs, axis=1)
+
+
+def opposition_library(model: HandModel, grasp: str):
+    """Hand poses whose thumb pad opposes the virtual finger (thesis 4.3), over a range of widths.
+
+    Exact opposition is a thin set in joint space (four angular conditions on six
+    flexions), so it is constructed, not sampled: for every finger pose of a grid (MCP and
+    PIP shared by the grasping fingers) and every width, the thumb contact is placed at
+    that width along directions close to the virtual finger's pad normal, and the thumb's
+    analytic IK decides which direction it can face exactly. Cached per model and grasp.
+    """
+    key = (model.source, model.hand_length, model.side, grasp)
+    if key in _LIBRARY_CACHE:
+        return _LIBRARY_CACHE[key]
+    fingers = GRASPS[grasp][1:]
+    mcp, pip = np.meshgrid(np.radians(FINGER_GRID["mcp"]), np.radians(FINGER_GRID["pip"]), indexing="ij")
+    finger_q = np.zeros((mcp.size, len(DOF_NAMES)))
+    for f in FINGERS:
+        # Idle fingers follow the MCP so that the coupling inequalities hold; the planner
+        # poses them later.
+        finger_q[:, DOF_INDEX[f"{f}_mcp"]] = mcp.ravel() + math.radians(SYNERGY_MCP[f])
+    for f in fingers:
+        finger_q[:, DOF_INDEX[f"{f}_abd"]] = math.radians(TEMPLATE_ABDUCTION[grasp][f])
+        finger_q[:, DOF_INDEX[f"{f}_pip"]] = pip.ravel()
+    finger_q = model.couple_dip(model.clamp(finger_q))
+    finger_q = finger_q[model.mcp_inequalities_hold(finger_q)]
+    pose = forward_kinematics(model, finger_q)
+    s_mid = LATERAL_S[1] if grasp == "LATERAL" else PAD_S[1]
+    pads, outs = [], []
+    for f in fingers:
+        axis, out = _contact_frames(model, grasp, pose, f, s_mid)
+        pads.append(axis + _radius(model, contact_segment(grasp, f)) * out)
+        outs.append(out)
+    vf = np.mean(pads, axis=0)                                          # (F, 3)
+    vf_out = normalize(np.mean(outs, axis=0))
+    dirs = _cone(vf_out)                                                # (F, D, 3)
+    tilt = np.arccos(np.clip(np.einsum("fdi,fi->fd", dirs, vf_out), -1, 1))
+    widths = LIBRARY_WIDTHS
+    contact = vf[:, None, None] + widths[None, :, None, None] * dirs[:, None]   # (F, W, D, 3)
+    r_t = _radius(model, "thumb_distal")
+    target = _to_right(model, contact + r_t * dirs[:, None])
+    desired = _to_right(model, np.broadcast_to(-dirs[:, None], target.shape))
+    best_err = np.full(target.shape[:-1], np.inf)
+    best_angles = np.zeros(target.shape[:-1] + (5,))
+    for s in PAD_S:
+        angles, reach, within, err = thumb_ik(model, target, desired, s)
+        err = np.where(reach & within, np.maximum(err, tilt[:, None]), np.inf)
+        better = err < best_err
+        best_err = np.where(better, err, best_err)
+        best_angles = np.where(better[..., None], angles, best_angles)
+    d_best = np.argmin(best_err, axis=2)                                # (F, W)
+    take = lambda a: np.take_along_axis(a, d_best[..., None, None] if a.ndim == 4 else d_best[..., None], 2)[:, :, 0]  # noqa: E731
+    err = take(best_err)
+    fi, wi = np.nonzero(err <= LIBRARY_OPPOSITION)
+    if not len(fi):
+        raise PlanningError(f"the hand model {model.source} has no pose where the thumb opposes the "
+                            f"{'index side' if grasp == 'LATERAL' else 'finger pads'}")
+    angles = take(best_angles)[fi, wi]
+    q = finger_q[fi].copy()
+    q[:, [DOF_INDEX[f"thumb_{d}"] for d in ("tr", "tm", "mcp", "tw", "ip")]] = angles
+    direction = take(dirs[:, None].repeat(len(widths), 1))[fi, wi]
+    lib = {"q": q, "thumb_contact": take(contact)[fi, wi], "vf": vf[fi], "axis": -direction,
+           "width": widths[wi], "error": err[fi, wi]}
+    _LIBRARY_CACHE[key] = lib
+    return lib
+
+
+def _templates(model, grasp, widths, per_width=6):
+    """Library poses for each width (M): the best-opposed ones within a few millimetres of it."""
+    lib = opposition_library(model, grasp)
+    widths = np.asarray(widths, float)
+    close = np.abs(lib["width"][None] - widths[:, None]) <= 0.1 * widths[:, None] + 3e-3
+    score = np.where(close, lib["error"][None], np.inf)
+    pick = np.argsort(score, axis=1)[:, :per_width]                   # (M, K)
+    ok = np.isfinite(np.take_along_axis(score, pick, axis=1))
+    return {"q": lib["q"][pick], "ok": ok, "thumb_contact": lib["thumb_contact"][pick], "vf": lib["vf"][pick],
+            "axis": lib["axis"][pick]}
+
+
+def _to_right(model, v):
+    return v * _MIRROR if model.side == "LEFT" else v
+
+
+def _best_thumb(model, target_h, desired_h):
+    """Thumb IK over contact positions and tilts: the in-limit solution with the smallest pad error.
+
+    Returns (angles, found, error): `found` is False where no option is within limits.
+    """
+    target_r, desired_r = _to_right(model, target_h), _to_right(model, desired_h)
+    best_angles = np.zeros(target_h.shape[:-1] + (5,))
+    best_err = np.full(target_h.shape[:-1], np.inf)
+    for s in PAD_S:
+        for tilt in THUMB_TILTS:
+            angles, reach, within, err = thumb_ik(model, target_r, desired_r, s, tilt)
+            err = np.where(reach & within, err, np.inf)
+            better = err < best_err
+            best_err = np.where(better, err, best_err)
+            best_angles = np.where(better[..., None], angles, best_angles)
+    return best_angles, np.isfinite(best_err), best_err
+
+
+# -- 3. wrist poses and screening -------------------------------------------------------------
+
+def _screen(model, surface, grasp, pairs):
+    tpl = _templates(model, grasp, pairs["width"])
+    m_idx, k_idx = np.nonzero(tpl["ok"])
+    if len(m_idx) == 0:
+        return None
+    rolls = np.linspace(0, 2 * np.pi, ROLLS, endpoint=False)
+    a_obj = normalize(pairs["other"] - pairs["thumb"])[m_idx]                # (N, 3)
+    a_hand = tpl["axis"][m_idx, k_idx]
+    r0 = rotation_between(a_hand, a_obj)                                      # (N, 3, 3)
+    rot = axis_angle(a_obj[:, None], rolls[None]) @ r0[:, None]              # (N, R, 3, 3)
+    p_t = tpl["thumb_contact"][m_idx, k_idx]
+    trans = pairs["thumb"][m_idx][:, None] - np.einsum("nrij,nj->nri", rot, p_t)
+    wrist = np.zeros(rot.shape[:2] + (4, 4))
+    wrist[..., :3, :3], wrist[..., :3, 3], wrist[..., 3, 3] = rot, trans, 1.0
+
+    q = tpl["q"][m_idx, k_idx]
+    heads, tails, radii = capsules(model, q)                                  # (N, S, 3)
+    skip = _screen_mask(grasp)
+    t = np.array([0.0, 0.5, 1.0])
+    pts = heads[:, :, None] + (tails - heads)[:, :, None] * t[:, None]         # (N, S, 3, 3)
+    world = np.einsum("nrij,nskj->nrski", rot, pts) + trans[:, :, None, None]
+    gap = surface.sdf(world).min(axis=-1) - radii                             # (N, R, S)
+    clearance = np.where(skip, np.inf, gap).min(axis=-1)                      # (N, R)
+    wrist_out = surface.sdf(trans) > 0
+    keep = (clearance > -1.5e-3) & wrist_out
+    if not keep.any():
+        return None
+    n_i, r_i = np.nonzero(keep)
+    # Best pairs first (they were sorted by u), then the most clearance; a few rolls per pair.
+    order = np.lexsort((-clearance[n_i, r_i], m_idx[n_i]))
+    chosen, per_pair = [], Counter()
+    for o in order:
+        pair = m_idx[n_i[o]]
+        if per_pair[pair] < 4:
+            chosen.append(o)
+            per_pair[pair] += 1
+        if len(chosen) == REFINE:
+            break
+    n_sel, r_sel = n_i[chosen], r_i[chosen]
+    pair_sel = m_idx[n_sel]
+    return {"q": q[n_sel].copy(), "wrist": wrist[n_sel, r_sel], "thumb": pairs["thumb"][pair_sel],
+            "thumb_normal": pairs["thumb_normal"][pair_sel], "other": pairs["other"][pair_sel],
+            "other_normal": pairs["other_normal"][pair_sel], "width": pairs["width"][pair_sel]}
+
+
+def _screen_mask(grasp):
+    """Segments the screen ignores: the contact segments and the fingers not in the grasp."""
+    digits = GRASPS[grasp]
+    skip = np.zeros(len(SEGMENTS), bool)
+    for i, s in enumerate(SEGMENTS):
+        d = _SEG_DIGIT[i]
+        if d != "thumb" and d not in digits and not s.endswith("metacarpal"):
+            skip[i] = True
+        if any(s == contact_segment(grasp, g) for g in digits):
+            skip[i] = True
+    return skip
+
+
+# -- 4. refinement ----------------------------------------------------------------------------
+
+def _inverse(wrist):
+    inv = np.zeros_like(wrist)
+    rt = np.swapaxes(wrist[..., :3, :3], -1, -2)
+    inv[..., :3, :3] = rt
+    inv[..., :3, 3] = -np.einsum("...ij,...j->...i", rt, wrist[..., :3, 3])
+    inv[..., 3, 3] = 1.0
+    return inv
+
+
+def _finger_cols(finger):
+    return [DOF_INDEX[f"{finger}_{d}"] for d in ("abd", "mcp", "pip", "dip")]
+
+
+THUMB_COLS = [DOF_INDEX[f"thumb_{d}"] for d in ("tr", "tm", "mcp", "tw", "ip")]
+
+
+def _solve_finger(model, grasp, finger, q, inv, axis_world, out_world, s_values=None):
+    """Finger IK for axis targets (world), the pad facing -out_world.
+
+    With `s_values` (N,) each candidate's target is that fraction along the segment;
+    without, the fraction among the contact options whose pad faces the surface best.
+    Candidates without an in-limit solution keep their pose. Returns the fractions used.
+    """
+    target = _to_right(model, transform_points(inv, axis_world))
+    desired = _to_right(model, np.einsum("nij,nj->ni", inv[:, :3, :3], -out_world))
+    segment = "middle" if (grasp == "LATERAL" and finger == "index") else "distal"
+    options = np.unique(s_values) if s_values is not None else (LATERAL_S if segment == "middle" else PAD_S)
+    cols = _finger_cols(finger)
+    best_err = np.full(len(q), np.inf)
+    best = q[:, cols].copy()
+    best_s = np.full(len(q), np.nan) if s_values is None else s_values.copy()
+    trial = q.copy()
+    for s in options:
+        angles, reach, within = finger_ik(model, finger, target, s, segment)
+        trial[:, cols] = angles
+        pose = forward_kinematics(model, trial)
+        _, out = _contact_frames(model, grasp, pose, finger, s)
+        err = np.arccos(np.clip(np.einsum("ni,ni->n", _to_right(model, out), desired), -1, 1))
+        usable = reach & within & (True if s_values is None else np.isclose(s_values, s))
+        err = np.where(usable, err, np.inf)
+        better = err < best_err
+        best_err = np.where(better, err, best_err)
+        best = np.where(better[:, None], angles, best)
+        if s_values is None:
+            best_s = np.where(better, s, best_s)
+    q[:, cols] = best
+    return best_s
+
+
+def _solve_thumb(model, q, inv, axis_world, out_world, s_values=None):
+    target = _to_right(model, transform_points(inv, axis_world))
+    desired = _to_right(model, np.einsum("nij,nj->ni", inv[:, :3, :3], -out_world))
+    options = np.unique(s_values) if s_values is not None else PAD_S
+    best_err = np.full(len(q), np.inf)
+    best = q[:, THUMB_COLS].copy()
+    for s in options:
+        for tilt in THUMB_TILTS:
+            angles, reach, within, err = thumb_ik(model, target, desired, s, tilt)
+            usable = reach & within & (True if s_values is None else np.isclose(s_values, s))
+            err = np.where(usable, err, np.inf)
+            better = err < best_err
+            best_err = np.where(better, err, best_err)
+            best = np.where(better[:, None], angles, best)
+    q[:, THUMB_COLS] = best
+
+
+def _nearest_on_contact_segment(model, grasp, q, wrist, surface, digit):
+    """Per candidate: the contact segment's axis fraction nearest the surface, and its radius."""
+    pts, r = _contact_axis_points(model, grasp, q, wrist, digit)
+    d = surface.sdf(pts)
+    k = np.argmin(d, axis=1)
+    return pts[np.arange(len(q)), k], k / (SAMPLES_PER_SEGMENT - 1), r
+
+
+def _contact_axis_points(model, grasp, q, wrist, digit):
+    """World points of the contact segment's axis (N, SAMPLES, 3) and the segment's radius."""
+    seg = contact_segment(grasp, digit)
+    heads, tails, radii = capsules(model, q)
+    i = _SEG_INDEX[seg]
+    t = np.linspace(0, 1, SAMPLES_PER_SEGMENT)
+    pts = heads[:, i, None] + (tails - heads)[:, i, None] * t[:, None]
+    return transform_points(wrist[:, None], pts), radii[i]
+
+
+def _refine(model, surface, grasp, c):
+    q = c["q"].copy()
+    wrist = c["wrist"]
+    inv = _inverse(wrist)
+    digits = GRASPS[grasp]
+    r_t = _radius(model, "thumb_distal")
+    _solve_thumb(model, q, inv, c["thumb"] + r_t * c["thumb_normal"], c["thumb_normal"])
+    for f in digits[1:]:
+        r = _radius(model, contact_segment(grasp, f))
+        if f == "index":
+            contact, normal = c["other"], c["other_normal"]
+        else:
+            pose = forward_kinematics(model, q)
+            axis, out = _contact_frames(model, grasp, pose, f, PAD_S[1])
+            contact, normal = surface.closest(transform_points(wrist, axis + r * out))
+        _solve_finger(model, grasp, f, q, inv, contact + r * normal, normal)
+    # Bring every contact skin onto the surface: the axis point nearest the surface is put
+    # exactly one radius above its closest surface point, at the same fraction along the
+    # segment; repeated, this converges on curved surfaces too.
+    for _ in range(3):
+        for digit in digits:
+            nearest, s, r = _nearest_on_contact_segment(model, grasp, q, wrist, surface, digit)
+            contact, normal = surface.closest(nearest)
+            target = contact + r * normal
+            if digit == "thumb":
+                _solve_thumb(model, q, inv, target, normal, s)
+            else:
+                _solve_finger(model, grasp, digit, q, inv, target, normal, s)
+    _place_idle_fingers(model, surface, grasp, q, wrist)
+    return q
+
+
+IDLE_POSTURES = ((0.0, 0.0), (20.0, 25.0), (45.0, 60.0), (75.0, 95.0))
+
+
+def _place_idle_fingers(model, surface, grasp, q, wrist):
+    """Fingers outside the grasp: the least flexed posture that stays out of the object."""
+    idle = [f for f in FINGERS if f not in GRASPS[grasp]]
+    if not idle:
+        return
+    base = q.copy()
+    best = np.full((len(q), len(idle), 2), np.nan)
+    for mcp, pip in IDLE_POSTURES:
+        trial = base.copy()
+        for f in idle:
+            trial[:, DOF_INDEX[f"{f}_mcp"]] = math.radians(mcp)
+            trial[:, DOF_INDEX[f"{f}_pip"]] = math.radians(pip)
+            trial[:, DOF_INDEX[f"{f}_abd"]] = 0.0
+        trial = model.couple_dip(trial)
+        heads, tails, radii = capsules(model, trial)
+        t = np.linspace(0, 1, 5)
+        for j, f in enumerate(idle):
+            seg = [_SEG_INDEX[f"{f}_{p}"] for p in ("proximal", "middle", "distal")]
+            pts = heads[:, seg, None] + (tails - heads)[:, seg, None] * t[:, None]
+            gap = (surface.sdf(transform_points(wrist[:, None, None], pts)).min(axis=-1) - radii[seg]).min(axis=-1)
+            free = (gap > PENETRATION_TOL) & np.isnan(best[:, j, 0])
+            best[free, j] = (mcp, pip)
+    for j, f in enumerate(idle):
+        chosen = np.where(np.isnan(best[:, j]), 0.0, best[:, j])
+        q[:, DOF_INDEX[f"{f}_mcp"]] = np.radians(chosen[:, 0])
+        q[:, DOF_INDEX[f"{f}_pip"]] = np.radians(chosen[:, 1])
+    q[:] = model.couple_dip(q)
+    _satisfy_mcp_coupling(model, grasp, q)
+
+
+def _satisfy_mcp_coupling(model, grasp, q):
+    """Move idle fingers' MCPs (never the grasping ones) into the thesis inequalities."""
+    for _ in range(3):
+        for first, second, lo, hi in model.mcp_difference:
+            a, b = DOF_INDEX[f"{first}_mcp"], DOF_INDEX[f"{second}_mcp"]
+            margin = math.radians(1.0)
+            if second not in GRASPS[grasp]:
+                q[:, b] = np.clip(q[:, b], q[:, a] - hi + margin, q[:, a] - lo - margin)
+            elif first not in GRASPS[grasp]:
+                q[:, a] = np.clip(q[:, a], q[:, b] + lo + margin, q[:, b] + hi - margin)
+    q[:] = model.clamp(q)
+
+
+# -- 5. validation and ranking ----------------------------------------------------------------
+
+def _overlap_pairs():
+    pairs = []
+    for i, a in enumerate(SEGMENTS):
+        for j, b in enumerate(SEGMENTS):
+            if j <= i or _SEG_DIGIT[i] == _SEG_DIGIT[j]:
+                continue
+            meta_a, meta_b = a.endswith("metacarpal"), b.endswith("metacarpal")
+            if meta_a and meta_b:
+                continue  # the palm is one piece of skin
+            finger_a, finger_b = _SEG_DIGIT[i] != "thumb", _SEG_DIGIT[j] != "thumb"
+            if finger_a and finger_b and (meta_a or meta_b):
+                continue  # fingers rise out of the palm
+            pairs.append((i, j))
+    return np.array(pairs)
+
+
+_OVERLAP_PAIRS = _overlap_pairs()
+
+
+def segment_gaps(surface, heads, tails, radii, samples=SAMPLES_PER_SEGMENT):
+    """Skin-to-surface gap per capsule (..., S) and the axis point where it is smallest.
+
+    Sampled along the axis, then refined by a parabola through the best sample and its
+    neighbours (sdf is smooth there except at object edges, where the samples bound it).
+    """
+    t = np.linspace(0, 1, samples)
+    pts = heads[..., None, :] + (tails - heads)[..., None, :] * t[:, None]
+    d = surface.sdf(pts)
+    k = np.clip(np.argmin(d, axis=-1), 1, samples - 2)
+    take = lambda a, i: np.take_along_axis(a, i[..., None], -1)[..., 0]  # noqa: E731
+    d0, d1, d2 = take(d, k - 1), take(d, k), take(d, k + 1)
+    denom = d0 - 2 * d1 + d2
+    shift = np.where(denom > 1e-12, 0.5 * (d0 - d2) / np.where(denom > 1e-12, denom, 1.0), 0.0)
+    tk = (t[k] + np.clip(shift, -1, 1) * (t[1] - t[0]))
+    best_pt = heads + (tails - heads) * tk[..., None]
+    best = np.minimum(surface.sdf(best_pt), d.min(axis=-1))
+    return best - radii, best_pt
+
+
+def _evaluate(model, surface, grasp, q, wrist, mu):
+    digits = GRASPS[grasp]
+    heads, tails, radii = capsules(model, q)
+    heads_w, tails_w = transform_points(wrist[:, None], heads), transform_points(wrist[:, None], tails)
+    gaps, nearest = segment_gaps(surface, heads_w, tails_w, radii)
+    pose = forward_kinematics(model, q)
+    contact_idx = [_SEG_INDEX[contact_segment(grasp, d)] for d in digits]
+    d1 = segment_distance(heads_w[:, _OVERLAP_PAIRS[:, 0]], tails_w[:, _OVERLAP_PAIRS[:, 0]],
+                          heads_w[:, _OVERLAP_PAIRS[:, 1]], tails_w[:, _OVERLAP_PAIRS[:, 1]])
+    overlap = (radii[_OVERLAP_PAIRS[:, 0]] + radii[_OVERLAP_PAIRS[:, 1]] - d1).max(axis=-1)
+    within = model.within_limits(q)
+    coupled = np.all(np.abs(model.couple_dip(q) - q) < 1e-9, axis=-1)
+    mcp_ok = model.mcp_inequalities_hold(q)
+    q_open, approach, standoff, approach_ok = _approach(model, surface, grasp, q, wrist)
+
+    results = []
+    for n in range(len(q)):
+        failures = []
+        contacts = []
+        for digit, i in zip(digits, contact_idx):
+            point, normal = surface.closest(nearest[n, i][None])
+            contacts.append(Contact(digit, SEGMENTS[i], point[0], normal[0], float(gaps[n, i])))
+            if abs(gaps[n, i]) > GAP_TOL:
+                failures.append(f"contact gap: {digit} {gaps[n, i] * 1000:.1f} mm")
+            _, out = _contact_frames(model, grasp, pose, digit, 0.5)
+            out_w = wrist[n, :3, :3] @ out[n]
+            toward = normalize(point[0] - nearest[n, i])
+            if np.dot(toward, out_w) < math.cos(PAD_CONE):
+                failures.append(f"pad side: {digit}")
+        worst = int(np.argmin(gaps[n]))
+        if gaps[n, worst] < -PENETRATION_TOL:
+            failures.append(f"penetration: {SEGMENTS[worst]} {-gaps[n, worst] * 1000:.1f} mm")
+        if overlap[n] > OVERLAP_TOL:
+            failures.append(f"digits overlap: {overlap[n] * 1000:.1f} mm")
+        if not (within[n] and coupled[n]):
+            failures.append("joint limits")
+        if not mcp_ok[n]:
+            failures.append("MCP coupling")
+        opp = _opposition(surface, contacts, wrist[n], model)
+        if not opp["crosses"] or max(opp["thumb_angle"], opp["finger_angle"]) > OPPOSITION_TOL:
+            failures.append(f"opposition: {math.degrees(max(opp['thumb_angle'], opp['finger_angle'])):.0f} deg")
+        if not approach_ok[n]:
+            failures.append("approach: no clear path for the open hand")
+        pts = np.array([c.point for c in contacts])
+        inward = -np.array([c.normal for c in contacts])
+        metrics = quality.grasp_metrics(pts, inward, surface.centre_of_mass, surface.torque_scale, mu)
+        metrics.update(
+            max_gap=float(max(abs(c.gap) for c in contacts)),
+            max_penetration=float(max(0.0, -gaps[n].min())),
+            digit_overlap=float(max(0.0, overlap[n])),
+            thumb_opposition_deg=math.degrees(opp["thumb_angle"]),
+            finger_opposition_deg=math.degrees(opp["finger_angle"]),
+            thesis_opposition_error_mm=opp["thesis_error"] * 1000,
+        )
+        results.append(GraspCandidate(q[n].copy(), wrist[n].copy(), q_open[n], approach[n], float(standoff),
+                                      contacts, metrics, not failures, failures))
+    return results
+
+
+def _opposition(surface, contacts, wrist, model):
+    thumb = contacts[0]
+    others = contacts[1:]
+    vf = np.mean([c.point for c in others], axis=0)
+    line = vf - thumb.point
+    length = np.linalg.norm(line)
+    direction = line / max(length, 1e-12)
+    thumb_angle = math.acos(np.clip(np.dot(direction, -thumb.normal), -1, 1))
+    mean_normal = normalize(np.mean([c.normal for c in others], axis=0))
+    finger_angle = math.acos(np.clip(np.dot(direction, mean_normal), -1, 1))
+    inner = thumb.point + line * np.linspace(0.1, 0.9, 9)[:, None]
+    crosses = bool((surface.sdf(inner) < 0).any())
+    # The thesis condition (4.3) in the hand frame: equal x and z of thumb and combined fingers.
+    rt = wrist[:3, :3].T
+    local = rt @ (vf - thumb.point)
+    return {"thumb_angle": thumb_angle, "finger_angle": finger_angle, "crosses": crosses,
+            "thesis_error": float(np.hypot(local[0], local[2]))}
+
+
+OPEN_FRACTIONS = (0.35, 0.6, 1.0)
+
+
+def open_pose(model, grasp, q, fraction):
+    """The grasp pose with its grasping digits opened by `fraction` toward an open hand."""
+    target = q.copy()
+    for f in GRASPS[grasp][1:]:
+        for d in ("mcp", "pip", "dip"):
+            target[..., DOF_INDEX[f"{f}_{d}"]] = 0.0
+        target[..., DOF_INDEX[f"{f}_mcp"]] = math.radians(-10.0)
+    for d, v in (("tm", -10.0), ("mcp", 0.0), ("ip", 0.0)):
+        target[..., DOF_INDEX[f"thumb_{d}"]] = math.radians(v)
+    out = q + fraction * (target - q)
+    return model.couple_dip(model.clamp(out))
+
+
+def _approach(model, surface, grasp, q, wrist):
+    """Peak-aperture preshape and a straight final approach that keeps the open hand out of the object.
+
+    Returns (open angles (N, n_dof), approach directions (N, 3), stand-off distance, ok (N,)).
+    """
+    n = len(q)
+    standoff = 0.6 * surface.torque_scale + 0.03
+    digits = GRASPS[grasp]
+    opened = np.stack([open_pose(model, grasp, q, f) for f in OPEN_FRACTIONS], axis=1)   # (N, F, n_dof)
+    heads, tails, radii = capsules(model, opened)
+    pose = forward_kinematics(model, opened)
+    # Aperture: thumb pad to the virtual finger, compared with the pair width along the axis.
+    thumb_axis, _ = _contact_frames(model, grasp, pose, "thumb", 0.65)
+    vf_axis = np.mean([_contact_frames(model, grasp, pose, f, 0.65)[0] for f in digits[1:]], axis=0)
+    aperture = np.linalg.norm(thumb_axis - vf_axis, axis=-1)
+    closed_pose = forward_kinematics(model, q)
+    closed = np.linalg.norm(_contact_frames(model, grasp, closed_pose, "thumb", 0.65)[0]
+                            - np.mean([_contact_frames(model, grasp, closed_pose, f, 0.65)[0] for f in digits[1:]],
+                                      axis=0), axis=-1)
+    wide = aperture >= closed[:, None] + 0.015
+
+    directions_h = normalize(np.array([[0.0, 1.0, 0.0], [0.7, 1.0, 0.0], [1.0, 0.4, 0.0], [1.0, 0.0, 0.0]]))
+    steps = np.linspace(0.0, 1.0, 6)
+    t = np.linspace(0, 1, 4)
+    axis_pts = heads[..., None, :] + (tails - heads)[..., None, :] * t[:, None]          # (N, F, S, 4, 3)
+    local = transform_points(wrist[:, None, None, None], axis_pts)
+    ok = np.zeros(n, bool)
+    best_dir = np.zeros((n, 3))
+    best_open = q.copy()
+    for dh in directions_h:
+        dw = np.einsum("nij,j->ni", wrist[:, :3, :3], dh)                                 # (N, 3)
+        offsets = -dw[:, None, :] * (steps * standoff)[None, :, None]                     # (N, T, 3)
+        pts = local[:, :, None] + offsets[:, None, :, None, None, :]                      # (N, F, T, S, 4, 3)
+        clear = (surface.sdf(pts).min(axis=-1) - radii[None, None, None]).min(axis=(-1, -2)) > -PENETRATION_TOL
+        good = clear & wide                                                               # (N, F)
+        for fi in range(len(OPEN_FRACTIONS)):
+            take = good[:, fi] & ~ok
+            best_dir[take] = dw[take]
+            best_open[take] = opened[take, fi]
+            ok |= take
+    return best_open, best_dir, standoff, ok
+
+
+def _rank(cands, ranking, keep):
+    def key(c):
+        m = c.metrics
+        eps = m["epsilon"]
+        margin = m.get("antipodal_margin_deg") or 0.0
+        if ranking == "EPSILON":
+            return (not c.valid, -eps, -margin, m["u"])
+        return (not c.valid, m["u"], -eps)
+    ordered = sorted(cands, key=key)
+    out = []
+    for c in ordered:
+        pts = np.array([x.point for x in c.contacts])
+        if any(np.abs(pts - np.array([x.point for x in o.contacts])).max() < 3e-3 for o in out):
+            continue
+        out.append(c)
+        if len(out) == keep:
+            break
+    return out

@@ -1,0 +1,183 @@
+"""Grasp quality of a set of point contacts with Coulomb friction.
+
+Contacts are arrays: points (N, 3) on the object surface and INWARD unit normals (N, 3),
+pointing into the object, the direction a fingertip pushes. Metres and radians throughout.
+
+Measures
+    u            the thesis centroid measure: distance from the object's centre of mass to
+                 the mean of the contact points (smaller is better).
+    epsilon      Ferrari-Canny L1 quality: the radius of the largest wrench ball centred at
+                 the origin inside the convex hull of the primitive contact wrenches.
+    antipodal    Nguyen's two-contact force-closure test.
+
+Convention for epsilon (it reproduces the reference values 0.276 for mu = 0.5 and 0.162 for
+mu = 0.3: three contacts 120 degrees apart on a sphere's equator, torque_scale = radius)
+    - each friction cone is a polygon of `edges` (8) edge forces f = n + mu t with |t| = 1,
+      NOT normalised: every edge has unit normal component;
+    - torques are (p - centre_of_mass) x f divided by torque_scale, the object's radius
+      (Surface.torque_scale), so forces and torques are commensurate and epsilon does not
+      depend on the object's size;
+    - the polygon's phase is fixed to the contact set, not to world axes (see
+      primitive_wrenches), so epsilon does not change when the grasp is moved or rotated.
+      Normalised edges give 0.247 / 0.155 instead; torque_scale = 1 m with a 0.03 m sphere
+      gives 0.0086 / 0.0051; polygons turned by half an edge step (22.5 degrees) about
+      their normals give 0.267 / 0.155.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+FORCE_CLOSURE_MIN_EPSILON = 1e-9
+# Wrench sets whose singular values fall below this fraction of the largest span fewer than
+# six dimensions: the hull has no interior and qhull would either fail or return slivers.
+_WRENCH_RANK_RTOL = 1e-9
+# Below this length a tangent projection is too short to give a direction.
+_SHORT_PROJECTION = 1e-6
+
+
+def _points(points):
+    return np.atleast_2d(np.asarray(points, float))
+
+
+def _unit_normals(normals):
+    # Unnormalised normals would silently widen or narrow the friction cones.
+    normals = np.atleast_2d(np.asarray(normals, float))
+    return normals / np.linalg.norm(normals, axis=-1, keepdims=True)
+
+
+def centroid_quality(centre_of_mass, points) -> float:
+    """Thesis measure u = ||g_o - g_c||, g_c the mean of the contact points (N, 3)."""
+    points = _points(points)
+    return float(np.linalg.norm(np.asarray(centre_of_mass, float) - points.mean(axis=0)))
+
+
+def _tangent_bases(normals, reference=None):
+    """Orthonormal t1, t2 with (t1, t2, n) right-handed; t1 follows `reference` when given.
+
+    Without a usable reference, t1 comes from the world axis least aligned with n: its
+    tangent projection is at least sqrt(2/3) long, so the basis is well defined for any n.
+    """
+    least_aligned = np.eye(3)[np.argmin(np.abs(normals), axis=-1)]
+    helper = least_aligned if reference is None else np.broadcast_to(reference, normals.shape)
+    t1 = helper - np.sum(helper * normals, axis=-1, keepdims=True) * normals
+    too_short = np.linalg.norm(t1, axis=-1) < _SHORT_PROJECTION
+    fallback = least_aligned - np.sum(least_aligned * normals, axis=-1, keepdims=True) * normals
+    t1 = np.where(too_short[:, None], fallback, t1)
+    t1 /= np.linalg.norm(t1, axis=-1, keepdims=True)
+    return t1, np.cross(normals, t1)
+
+
+def friction_cone_edges(normals, mu, edges=8, reference=None):
+    """Edge forces (N, edges, 3) of the polygonal friction cones around inward normals.
+
+    f_j = n + mu (cos th_j t1 + sin th_j t2), th_j = 2 pi j / edges, not normalised, so
+    the polygon is inscribed in the cone of half angle atan(mu). `reference` ((3,) or (N, 3))
+    orients t1 along its projection on each tangent plane; by default t1 is built from
+    the world axis least aligned with n.
+    """
+    normals = _unit_normals(normals)
+    t1, t2 = _tangent_bases(normals, reference)
+    theta = 2.0 * np.pi * np.arange(edges) / edges
+    tangents = (np.cos(theta)[None, :, None] * t1[:, None, :]
+                + np.sin(theta)[None, :, None] * t2[:, None, :])
+    return normals[:, None, :] + mu * tangents
+
+
+def _grasp_fixed_references(points, normals):
+    """Per contact, a direction attached to the contact set to orient its cone polygon.
+
+    A discretised cone makes epsilon depend on the polygon's phase (up to ~3% with 8 edges),
+    so a phase tied to world axes would change epsilon when the grasp is rotated. The
+    principal axes of the contact points rotate with the grasp: use the flattest one (the
+    plane normal of three contacts), or the broadest where a normal lies within 30 degrees
+    of it; one of the two is always at least 60 degrees from n. An axis's sign is arbitrary,
+    which turns the polygon by half a turn: the same polygon for an even number of edges.
+    Where the axis in use is not unique (equal spread along two axes, e.g. contacts at a
+    regular tetrahedron's vertices) the phase is whatever the eigensolver returns, and
+    epsilon may move by those few percent when such a grasp is rotated.
+    """
+    spread = points - points.mean(axis=0)
+    _, axes = np.linalg.eigh(spread.T @ spread)
+    flattest, broadest = axes[:, 0], axes[:, -1]
+    sin_to_flattest = np.linalg.norm(np.cross(normals, flattest), axis=-1)
+    return np.where((sin_to_flattest < 0.5)[:, None], broadest, flattest)
+
+
+def primitive_wrenches(points, normals, centre_of_mass, torque_scale, mu, edges=8):
+    """Wrenches (N * edges, 6) = (f, (p - com) x f / torque_scale), contact-major order.
+
+    The cone polygons are oriented by the contact set's principal axes, so the wrenches
+    rotate with the grasp (see _grasp_fixed_references).
+    """
+    points, normals = _points(points), _unit_normals(normals)
+    forces = friction_cone_edges(normals, mu, edges, _grasp_fixed_references(points, normals))
+    arms = points - np.asarray(centre_of_mass, float)
+    torques = np.cross(arms[:, None, :], forces) / torque_scale
+    return np.concatenate([forces, torques], axis=-1).reshape(-1, 6)
+
+
+def epsilon(points, normals, centre_of_mass, torque_scale, mu=0.5, edges=8) -> float:
+    """Ferrari-Canny L1 epsilon of the contacts, signed.
+
+    With the hull's facets written n_k . w + b_k <= 0 (unit n_k), the left side at the
+    origin is b_k, so epsilon = -max_k b_k:
+      origin strictly inside:  the distance to the nearest facet hyperplane, > 0;
+      origin outside:          minus the largest facet violation, < 0;
+    hence, for a full-rank wrench set, epsilon >= 0 exactly when the origin is in the hull.
+    A wrench set of rank < 6 (one or two contacts: two cannot resist torque about the
+    line through them; frictionless contacts) has a hull without interior, so no wrench
+    ball fits: 0.0. A hull qhull cannot build is treated the same way.
+    """
+    from scipy.spatial import ConvexHull, QhullError
+
+    wrenches = primitive_wrenches(points, normals, centre_of_mass, torque_scale, mu, edges)
+    if len(wrenches) < 7:  # a 6-D hull needs at least seven vertices
+        return 0.0
+    singular = np.linalg.svd(wrenches, compute_uv=False)
+    if np.sum(singular > _WRENCH_RANK_RTOL * singular[0]) < 6:
+        return 0.0
+    try:
+        hull = ConvexHull(wrenches)
+    except QhullError:
+        return 0.0
+    return float(-hull.equations[:, -1].max())
+
+
+def _force_closure_from(epsilon_value: float) -> bool:
+    return epsilon_value > FORCE_CLOSURE_MIN_EPSILON
+
+
+def force_closure(points, normals, centre_of_mass, torque_scale, mu=0.5, edges=8) -> bool:
+    """Whether the contacts resist every wrench: epsilon strictly positive."""
+    return _force_closure_from(epsilon(points, normals, centre_of_mass, torque_scale, mu, edges))
+
+
+def _angle(a, b) -> float:
+    # atan2 keeps precision near 0 and pi, where arccos of a dot product loses it.
+    return float(np.arctan2(np.linalg.norm(np.cross(a, b)), np.dot(a, b)))
+
+
+def antipodal(p1, n1, p2, n2, mu=0.5) -> tuple[bool, float]:
+    """Nguyen's two-contact force closure: is the line p1-p2 inside both friction cones?
+
+    With inward normals, p2 - p1 must be within atan(mu) of n1 and p1 - p2 within atan(mu)
+    of n2. Returns (ok, margin), margin = atan(mu) - the larger angle, in radians.
+    """
+    p1, n1, p2, n2 = (np.asarray(v, float) for v in (p1, n1, p2, n2))
+    worst = max(_angle(p2 - p1, n1), _angle(p1 - p2, n2))
+    margin = float(np.arctan(mu)) - worst
+    return margin >= 0.0, margin
+
+
+def grasp_metrics(points, normals, centre_of_mass, torque_scale, mu=0.5) -> dict:
+    """u, epsilon, force_closure, and for exactly two contacts the antipodal test."""
+    points, normals = _points(points), _unit_normals(normals)
+    eps = epsilon(points, normals, centre_of_mass, torque_scale, mu)
+    pair = antipodal(points[0], normals[0], points[1], normals[1], mu) if len(points) == 2 else None
+    return {
+        "u": centroid_quality(centre_of_mass, points),
+        "epsilon": eps,
+        "force_closure": _force_closure_from(eps),
+        "antipodal": None if pair is None else pair[0],
+        "antipodal_margin_deg": None if pair is None else float(np.degrees(pair[1])),
+    }

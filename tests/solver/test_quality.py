@@ -1,0 +1,217 @@
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.optimize import linprog
+from scipy.spatial.transform import Rotation
+
+from handshape_addon.solver.quality import (antipodal, centroid_quality, epsilon, force_closure,
+                                            friction_cone_edges, grasp_metrics, primitive_wrenches)
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def equator_grasp(radius=0.03, centre=(0.1, -0.2, 0.3), count=3):
+    centre = np.asarray(centre, float)
+    angles = 2 * np.pi * np.arange(count) / count
+    outward = np.column_stack([np.cos(angles), np.sin(angles), np.zeros(count)])
+    return centre + radius * outward, -outward, centre, radius
+
+
+def random_sphere_grasp(rng, count, max_tilt_deg=40.0):
+    """Contacts on a sphere with inward normals tilted at random, as a hand would get them."""
+    radius = rng.uniform(0.02, 0.08)
+    centre = rng.uniform(-0.3, 0.3, 3)
+    outward = rng.normal(size=(count, 3))
+    outward /= np.linalg.norm(outward, axis=1, keepdims=True)
+    tilt = np.radians(rng.uniform(0, max_tilt_deg, count))
+    side = np.cross(outward, rng.normal(size=(count, 3)))
+    side /= np.linalg.norm(side, axis=1, keepdims=True)
+    normals = -(np.cos(tilt)[:, None] * outward + np.sin(tilt)[:, None] * side)
+    return centre + radius * outward, normals, centre, radius
+
+
+def origin_strictly_inside(wrenches):
+    """Independent of qhull: is 0 a convex combination of the wrenches with all weights > 0?
+
+    For a full-rank set that is exactly interior membership. Maximises the smallest weight;
+    the program is infeasible when 0 is not in the hull at all.
+    """
+    count = len(wrenches)
+    cost = np.zeros(count + 1)
+    cost[-1] = -1.0
+    equalities = np.zeros((7, count + 1))
+    equalities[:6, :count] = wrenches.T
+    equalities[6, :count] = 1.0
+    rhs = np.zeros(7)
+    rhs[6] = 1.0
+    smallest_weight = np.hstack([-np.eye(count), np.ones((count, 1))])
+    result = linprog(cost, A_ub=smallest_weight, b_ub=np.zeros(count), A_eq=equalities, b_eq=rhs,
+                     bounds=[(0, None)] * count + [(None, 1)], method="highs")
+    infeasible = 2
+    assert result.status in (0, infeasible)
+    return result.status == 0 and -result.fun > 1e-9
+
+
+def test_centroid_quality_is_distance_to_contact_mean():
+    points = np.array([[0.0, 0.0, 0.0], [0.2, 0.0, 0.0], [0.1, 0.3, 0.0]])
+    assert centroid_quality([0.1, 0.1, 0.4], points) == pytest.approx(0.4)
+
+
+def test_cone_edges_have_unit_normal_part_and_tangent_radius_mu():
+    normals = np.vstack([np.eye(3), -np.eye(3), [[1.0, 1.0, 1.0]] / np.sqrt(3), [[0.0, 1e-12, -1.0]]])
+    edges = friction_cone_edges(normals, 0.4, edges=8)
+    assert edges.shape == (len(normals), 8, 3)
+    along = np.einsum("nej,nj->ne", edges, normals)
+    tangential = edges - along[..., None] * normals[:, None, :]
+    np.testing.assert_allclose(along, 1.0, atol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(tangential, axis=-1), 0.4, atol=1e-12)
+    # The edges close up around the normal: opposite edges cancel in the tangent plane.
+    np.testing.assert_allclose(tangential.sum(axis=1), 0.0, atol=1e-12)
+
+
+def test_primitive_wrench_torque_is_lever_cross_force_over_scale():
+    points, normals, centre, radius = equator_grasp()
+    wrenches = primitive_wrenches(points, normals, centre, radius, 0.5)
+    assert wrenches.shape == (24, 6)
+    forces = wrenches[:, :3]
+    levers = np.repeat(points - centre, 8, axis=0)
+    np.testing.assert_allclose(wrenches[:, 3:], np.cross(levers, forces) / radius, atol=1e-12)
+
+
+@pytest.mark.parametrize("mu, expected", [(0.5, 0.276), (0.3, 0.162)])
+@pytest.mark.parametrize("radius", [0.03, 0.5])
+def test_reference_values_three_equator_contacts(mu, expected, radius):
+    assert epsilon(*equator_grasp(radius=radius), mu=mu) == pytest.approx(expected, abs=1e-3)
+
+
+def test_reference_value_survives_rotation_of_the_grasp():
+    points, normals, centre, radius = equator_grasp()
+    turn = Rotation.from_euler("xyz", [0.7, -1.1, 2.3]).as_matrix()
+    value = epsilon((points - centre) @ turn.T + centre, normals @ turn.T, centre, radius, mu=0.5)
+    assert value == pytest.approx(0.276, abs=1e-3)
+
+
+def test_epsilon_unchanged_by_translation():
+    rng = np.random.default_rng(11)
+    for _ in range(10):
+        points, normals, centre, radius = random_sphere_grasp(rng, rng.integers(3, 6))
+        shift = rng.uniform(-2.0, 2.0, 3)
+        before = epsilon(points, normals, centre, radius)
+        after = epsilon(points + shift, normals, centre + shift, radius)
+        assert after == pytest.approx(before, abs=1e-9)
+
+
+def test_epsilon_unchanged_by_rotation():
+    rng = np.random.default_rng(12)
+    for seed in range(10):
+        points, normals, centre, radius = random_sphere_grasp(rng, rng.integers(3, 6))
+        turn = Rotation.random(random_state=seed).as_matrix()
+        pivot = rng.uniform(-1.0, 1.0, 3)
+        before = epsilon(points, normals, centre, radius)
+        after = epsilon((points - pivot) @ turn.T + pivot, normals @ turn.T,
+                        (centre - pivot) @ turn.T + pivot, radius)
+        assert after == pytest.approx(before, abs=1e-9)
+
+
+def frictionless_cube_pairs(half_size, offset):
+    """Twelve frictionless contacts on a cube, two per face.
+
+    On the faces normal to axis k the contacts sit at +-offset along axis k+1 (cyclic), so
+    a contact at s*h*e_k + t*d*e_(k+1) pushing along -s*e_k has torque
+    (s h e_k + t d e_(k+1)) x (-s e_k) = t d e_(k+2), i.e. scaled wrench -s e_fk + t c e_t(k+2)
+    with c = d / h. The four contacts of a face pair give the rectangle [-1, 1] x [-c, c] in
+    the (f_k, tau_(k+2)) plane, and the three planes are mutually orthogonal.
+    """
+    points, normals = [], []
+    for k in range(3):
+        axis, along = np.eye(3)[k], np.eye(3)[(k + 1) % 3]
+        for s in (1.0, -1.0):
+            for t in (1.0, -1.0):
+                points.append(s * half_size * axis + t * offset * along)
+                normals.append(-s * axis)
+    return np.array(points), np.array(normals)
+
+
+@pytest.mark.parametrize("offset_fraction", [0.3, 0.5, 0.8])
+def test_hand_computed_frictionless_cube(offset_fraction):
+    # The hull of three rectangles in orthogonal planes is their free sum, whose polar is
+    # the product of the rectangles' polars. A facet picks one facet a_i . x = 1 of each
+    # rectangle (a_i = (+-1, 0) or (0, +-1/c)) and lies at distance 1/|(a_1, a_2, a_3)|;
+    # with c < 1 the nearest takes 1/c from all three: epsilon = c / sqrt(3).
+    half_size = 0.05
+    points, normals = frictionless_cube_pairs(half_size, offset_fraction * half_size)
+    value = epsilon(points, normals, np.zeros(3), half_size, mu=0.0)
+    assert value == pytest.approx(offset_fraction / np.sqrt(3), abs=1e-9)
+
+
+def test_frictionless_equator_contacts_have_no_interior():
+    # With mu = 0 the three forces are the normals, in the equator plane and through the
+    # centre: no out-of-plane force and no torque, a wrench set of rank 2.
+    assert epsilon(*equator_grasp(), mu=0.0) == 0.0
+    assert not force_closure(*equator_grasp(), mu=0.0)
+
+
+def test_two_contacts_are_degenerate_but_can_be_antipodal():
+    centre, radius = np.array([0.0, 0.1, 0.0]), 0.04
+    outward = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, -1.0]])
+    points, normals = centre + radius * outward, -outward
+    assert epsilon(points, normals, centre, radius) == 0.0
+    ok, margin = antipodal(points[0], normals[0], points[1], normals[1], mu=0.5)
+    assert ok and margin == pytest.approx(np.arctan(0.5))
+    metrics = grasp_metrics(points, normals, centre, radius, mu=0.5)
+    assert metrics == pytest.approx({"u": 0.0, "epsilon": 0.0, "force_closure": False, "antipodal": True,
+                                     "antipodal_margin_deg": np.degrees(np.arctan(0.5))})
+
+
+@pytest.mark.parametrize("tilt_deg, expected", [(26.0, True), (27.0, False)])
+def test_antipodal_fails_once_a_normal_tilts_past_the_cone(tilt_deg, expected):
+    # atan(0.5) = 26.57 degrees.
+    tilt = np.radians(tilt_deg)
+    p1, p2 = np.array([0.0, 0.0, 0.03]), np.array([0.0, 0.0, -0.03])
+    n1 = np.array([np.sin(tilt), 0.0, -np.cos(tilt)])
+    ok, margin = antipodal(p1, n1, p2, np.array([0.0, 0.0, 1.0]), mu=0.5)
+    assert ok is expected
+    assert margin == pytest.approx(np.arctan(0.5) - tilt)
+
+
+def test_grasp_metrics_leaves_antipodal_to_pairs():
+    metrics = grasp_metrics(*equator_grasp(), mu=0.5)
+    assert metrics["u"] == pytest.approx(0.0, abs=1e-12)
+    assert metrics["epsilon"] == pytest.approx(0.276, abs=1e-3)
+    assert metrics["force_closure"] is True
+    assert metrics["antipodal"] is None and metrics["antipodal_margin_deg"] is None
+
+
+def test_contacts_on_one_side_give_negative_epsilon():
+    # Four contacts on the northern cap all push down: nothing pushes the object up.
+    centre, radius = np.zeros(3), 0.05
+    polar, azimuths = np.radians(30.0), np.radians([0.0, 90.0, 180.0, 270.0])
+    outward = np.column_stack([np.sin(polar) * np.cos(azimuths), np.sin(polar) * np.sin(azimuths),
+                               np.full(4, np.cos(polar))])
+    points, normals = centre + radius * outward, -outward
+    assert epsilon(points, normals, centre, radius, mu=0.5) < 0.0
+    assert not force_closure(points, normals, centre, radius, mu=0.5)
+
+
+def test_sign_of_epsilon_matches_independent_hull_membership():
+    rng = np.random.default_rng(5)
+    seen = {True: 0, False: 0}
+    for _ in range(24):
+        points, normals, centre, radius = random_sphere_grasp(rng, rng.integers(3, 7))
+        mu = rng.uniform(0.2, 1.0)
+        value = epsilon(points, normals, centre, radius, mu=mu)
+        if abs(value) < 1e-6:
+            continue  # on the boundary within rounding: either answer is right
+        inside = origin_strictly_inside(primitive_wrenches(points, normals, centre, radius, mu))
+        assert (value > 0.0) == inside
+        assert force_closure(points, normals, centre, radius, mu=mu) == inside
+        seen[inside] += 1
+    assert seen[True] >= 5 and seen[False] >= 5
+
+
+def test_importing_quality_does_not_load_scipy():
+    code = "import sys, handshape_addon.solver.quality; assert 'scipy' not in sys.modules"
+    subprocess.run([sys.executable, "-c", code], cwd=REPO, check=True)
