@@ -26,7 +26,7 @@ import numpy as np
 from . import quality
 from .geometry_ops import axis_angle, normalize, rotation_between, segment_distance, transform_points
 from .ik import finger_ik, thumb_ik
-from .kinematics import SEGMENTS, capsules, forward_kinematics, segment_length
+from .kinematics import SEGMENTS, capsules, finger_frames, forward_kinematics, segment_length, segment_radius
 from .model import DOF_INDEX, DOF_NAMES, FINGERS, HandModel
 
 GRASPS = {
@@ -47,17 +47,20 @@ LATERAL_S = (0.35, 0.5, 0.65)        # along the index middle phalanx for the ke
 THUMB_TILTS = np.radians([0.0, -10.0, 10.0, -20.0, 20.0])
 ROLLS = 10
 PAIRS = 12
-REFINE = 32
+REFINE = 20
 SAMPLES_PER_SEGMENT = 9
 
-# Per grasp, the abductions (degrees) of the grasping fingers in the opposition library.
+# Per grasp, abductions (degrees) of the grasping fingers in the opposition library: spread
+# for large objects, converging for small ones.
 TEMPLATE_ABDUCTION = {
-    "PINCH": {"index": 0.0},
-    "TRIPOD": {"index": -3.0, "middle": 3.0},
-    "FIVE_FINGER": {"index": -8.0, "middle": 0.0, "ring": 6.0, "little": 14.0},
-    "LATERAL": {"index": 0.0},
+    "PINCH": ({"index": 0.0}, {"index": 6.0}),
+    "TRIPOD": ({"index": -3.0, "middle": 3.0},),
+    "FIVE_FINGER": ({"index": -8.0, "middle": 0.0, "ring": 6.0, "little": 14.0},
+                    {"index": 4.0, "middle": 1.0, "ring": -2.0, "little": -4.0}),
+    "LATERAL": ({"index": 0.0},),
 }
 _MIRROR = np.array([1.0, 1.0, -1.0])
+_MIRROR4 = np.diag([1.0, 1.0, -1.0, 1.0])
 _SEG_INDEX = {s: i for i, s in enumerate(SEGMENTS)}
 _SEG_DIGIT = np.array([s.split("_")[0] for s in SEGMENTS])
 
@@ -176,11 +179,14 @@ def _opposition_pairs(surface, rng, w_min, w_max, samples=96):
     mid = (points + exits) / 2
     score = np.linalg.norm(mid - surface.centre_of_mass, axis=1)
     chosen = []
-    for i in np.argsort(score):
-        if all(np.linalg.norm(points[i] - points[j]) > 0.15 * surface.torque_scale for j in chosen):
-            chosen.append(i)
-        if len(chosen) == PAIRS:
-            break
+    # Half the pairs by centrality, half in sampling order (spread over the surface), so
+    # grasps near edges and ends are tried when central chords are blocked.
+    for order, quota in ((np.argsort(score), PAIRS // 2), (np.arange(len(score)), PAIRS)):
+        for i in order:
+            if len(chosen) >= quota:
+                break
+            if all(np.linalg.norm(points[i] - points[j]) > 0.15 * surface.torque_scale for j in chosen):
+                chosen.append(i)
     c = np.array(chosen)
     return {"thumb": points[c], "thumb_normal": normals[c], "other": exits[c], "other_normal": exit_normals[c],
             "width": width[c]}
@@ -203,7 +209,6 @@ def contact_segment(grasp, digit):
 
 
 def _radius(model, segment):
-    from .kinematics import segment_radius
     return segment_radius(model, segment)
 
 
@@ -243,15 +248,18 @@ def opposition_library(model: HandModel, grasp: str):
         return _LIBRARY_CACHE[key]
     fingers = GRASPS[grasp][1:]
     mcp, pip = np.meshgrid(np.radians(FINGER_GRID["mcp"]), np.radians(FINGER_GRID["pip"]), indexing="ij")
-    finger_q = np.zeros((mcp.size, len(DOF_NAMES)))
-    for f in FINGERS:
-        # Idle fingers follow the MCP so that the coupling inequalities hold; the planner
-        # poses them later.
-        finger_q[:, DOF_INDEX[f"{f}_mcp"]] = mcp.ravel() + math.radians(SYNERGY_MCP[f])
-    for f in fingers:
-        finger_q[:, DOF_INDEX[f"{f}_abd"]] = math.radians(TEMPLATE_ABDUCTION[grasp][f])
-        finger_q[:, DOF_INDEX[f"{f}_pip"]] = pip.ravel()
-    finger_q = model.couple_dip(model.clamp(finger_q))
+    blocks = []
+    for abduction in TEMPLATE_ABDUCTION[grasp]:
+        block = np.zeros((mcp.size, len(DOF_NAMES)))
+        for f in FINGERS:
+            # Idle fingers follow the MCP so that the coupling inequalities hold; the
+            # planner poses them later.
+            block[:, DOF_INDEX[f"{f}_mcp"]] = mcp.ravel() + math.radians(SYNERGY_MCP[f])
+        for f in fingers:
+            block[:, DOF_INDEX[f"{f}_abd"]] = math.radians(abduction[f])
+            block[:, DOF_INDEX[f"{f}_pip"]] = pip.ravel()
+        blocks.append(block)
+    finger_q = model.couple_dip(model.clamp(np.concatenate(blocks)))
     finger_q = finger_q[model.mcp_inequalities_hold(finger_q)]
     pose = forward_kinematics(model, finger_q)
     s_mid = LATERAL_S[1] if grasp == "LATERAL" else PAD_S[1]
@@ -481,15 +489,15 @@ def _refine(model, surface, grasp, c):
     digits = GRASPS[grasp]
     r_t = _radius(model, "thumb_distal")
     _solve_thumb(model, q, inv, c["thumb"] + r_t * c["thumb_normal"], c["thumb_normal"])
-    for f in digits[1:]:
-        r = _radius(model, contact_segment(grasp, f))
-        if f == "index":
-            contact, normal = c["other"], c["other_normal"]
-        else:
-            pose = forward_kinematics(model, q)
-            axis, out = _contact_frames(model, grasp, pose, f, PAD_S[1])
-            contact, normal = surface.closest(transform_points(wrist, axis + r * out))
-        _solve_finger(model, grasp, f, q, inv, contact + r * normal, normal)
+    if len(digits) == 2:
+        # One finger opposes the thumb: it goes to the far end of the opposition chord.
+        r = _radius(model, contact_segment(grasp, "index"))
+        _solve_finger(model, grasp, "index", q, inv, c["other"] + r * c["other_normal"], c["other_normal"])
+    else:
+        # Several fingers share the far side (their mean sits on the chord): each closes
+        # onto the surface where it meets it.
+        for f in digits[1:]:
+            _close_finger(model, surface, q, wrist, f)
     # Bring every contact skin onto the surface: the axis point nearest the surface is put
     # exactly one radius above its closest surface point, at the same fraction along the
     # segment; repeated, this converges on curved surfaces too.
@@ -504,6 +512,64 @@ def _refine(model, surface, grasp, c):
                 _solve_finger(model, grasp, digit, q, inv, target, normal, s)
     _place_idle_fingers(model, surface, grasp, q, wrist)
     return q
+
+
+CLOSE_COARSE = (np.radians(np.linspace(-10, 90, 11)), np.radians(np.linspace(0, 110, 12)))
+CLOSE_FINE = np.radians(np.linspace(-5, 5, 5))
+
+
+def _close_finger(model, surface, q, wrist, finger):
+    """Flex a finger (its abduction kept) until its pad rests on the surface.
+
+    Over a grid of MCP and PIP flexion, then a finer one around the best, the pose whose
+    distal skin is nearest to touching, with the pad facing the surface and no phalanx
+    inside the object, is kept; the contact refinement then makes the touch exact.
+    """
+    mcp, pip = (g.ravel() for g in np.meshgrid(*CLOSE_COARSE, indexing="ij"))
+    grid = np.broadcast_to(np.stack([mcp, pip], -1), (len(q), len(mcp), 2))
+    best, cost = _closing_cost(model, surface, q, wrist, finger, grid)
+    dm, dp = (g.ravel() for g in np.meshgrid(CLOSE_FINE * 2, CLOSE_FINE * 2.2, indexing="ij"))
+    fine = best[:, None] + np.stack([dm, dp], -1)[None]
+    best2, cost2 = _closing_cost(model, surface, q, wrist, finger, fine)
+    best = np.where((cost2 < cost)[:, None], best2, best)
+    found = np.isfinite(np.minimum(cost, cost2))
+    cols = _finger_cols(finger)
+    q[found, cols[1]] = best[found, 0]
+    q[found, cols[2]] = best[found, 1]
+    q[found, cols[3]] = model.dip_per_pip * best[found, 1]
+
+
+def _closing_cost(model, surface, q, wrist, finger, flexions):
+    """Best (MCP, PIP) per candidate among `flexions` (N, G, 2), and its |distal gap| (inf: none)."""
+    cols = _finger_cols(finger)
+    lim = model.limits[cols]
+    flexions = np.stack([np.clip(flexions[..., 0], *lim[1]), np.clip(flexions[..., 1], *lim[2])], -1)
+    n, g = flexions.shape[:2]
+    trial = np.repeat(q[:, None], g, axis=1)
+    trial[..., cols[1]] = flexions[..., 0]
+    trial[..., cols[2]] = flexions[..., 1]
+    trial[..., cols[3]] = model.dip_per_pip * flexions[..., 1]
+    frames = finger_frames(model, finger, trial)
+    if model.side == "LEFT":
+        frames = {k: _MIRROR4 @ v @ _MIRROR4 for k, v in frames.items()}
+    parts = ("proximal", "middle", "distal")
+    radii = np.array([segment_radius(model, f"{finger}_{p}") for p in parts])
+    lengths = np.array([segment_length(model, f"{finger}_{p}") for p in parts])
+    world = [wrist[:, None] @ frames[f"{finger}_{p}"] for p in parts]              # (N, G, 4, 4) each
+    t = np.linspace(0, 1, 4)
+    pts = np.stack([w[..., None, :3, 3] + (lengths[i] * t)[:, None] * w[..., None, :3, 0]
+                    for i, w in enumerate(world)], axis=2)                          # (N, G, 3, 4, 3)
+    d = surface.sdf(pts)
+    gap = d.min(axis=-1) - radii                                                    # (N, G, 3)
+    clear = (gap[..., :2] > -PENETRATION_TOL).all(axis=-1)
+    # The pad faces the surface when the surface lies on its palmar side: the sdf falls
+    # from the dorsal to the palmar side of the distal axis.
+    mid = world[2][..., :3, 3] + 0.6 * lengths[2] * world[2][..., :3, 0]
+    palmar = world[2][..., :3, 1]
+    facing = surface.sdf(mid + 1e-3 * palmar) < surface.sdf(mid - 1e-3 * palmar)
+    cost = np.where(facing & clear, np.abs(gap[..., 2]), np.inf)
+    best = np.argmin(cost, axis=1)
+    return flexions[np.arange(n), best], cost[np.arange(n), best]
 
 
 IDLE_POSTURES = ((0.0, 0.0), (20.0, 25.0), (45.0, 60.0), (75.0, 95.0))
@@ -593,13 +659,21 @@ def segment_gaps(surface, heads, tails, radii, samples=SAMPLES_PER_SEGMENT):
     return best - radii, best_pt
 
 
-def _evaluate(model, surface, grasp, q, wrist, mu):
+def _evaluate(model, surface, grasp, q, wrist, mu, scored=5):
+    """Check every candidate against SPEC section 3; grasp quality for the best valid ones."""
     digits = GRASPS[grasp]
+    n = len(q)
     heads, tails, radii = capsules(model, q)
     heads_w, tails_w = transform_points(wrist[:, None], heads), transform_points(wrist[:, None], tails)
     gaps, nearest = segment_gaps(surface, heads_w, tails_w, radii)
     pose = forward_kinematics(model, q)
     contact_idx = [_SEG_INDEX[contact_segment(grasp, d)] for d in digits]
+    points, normals = surface.closest(nearest[:, contact_idx])                  # (N, D, 3)
+    contact_gap = gaps[:, contact_idx]
+    pad_out = np.stack([_contact_frames(model, grasp, pose, d, 0.5)[1] for d in digits], axis=1)
+    pad_out = np.einsum("nij,ndj->ndi", wrist[:, :3, :3], pad_out)
+    toward = normalize(points - nearest[:, contact_idx])
+    pad_ok = np.einsum("ndi,ndi->nd", toward, pad_out) >= math.cos(PAD_CONE)
     d1 = segment_distance(heads_w[:, _OVERLAP_PAIRS[:, 0]], tails_w[:, _OVERLAP_PAIRS[:, 0]],
                           heads_w[:, _OVERLAP_PAIRS[:, 1]], tails_w[:, _OVERLAP_PAIRS[:, 1]])
     overlap = (radii[_OVERLAP_PAIRS[:, 0]] + radii[_OVERLAP_PAIRS[:, 1]] - d1).max(axis=-1)
@@ -607,68 +681,67 @@ def _evaluate(model, surface, grasp, q, wrist, mu):
     coupled = np.all(np.abs(model.couple_dip(q) - q) < 1e-9, axis=-1)
     mcp_ok = model.mcp_inequalities_hold(q)
     q_open, approach, standoff, approach_ok = _approach(model, surface, grasp, q, wrist)
+    opp = _opposition(surface, points, normals, wrist)
+    u = np.linalg.norm(points.mean(axis=1) - surface.centre_of_mass, axis=1)
 
     results = []
-    for n in range(len(q)):
-        failures = []
-        contacts = []
-        for digit, i in zip(digits, contact_idx):
-            point, normal = surface.closest(nearest[n, i][None])
-            contacts.append(Contact(digit, SEGMENTS[i], point[0], normal[0], float(gaps[n, i])))
-            if abs(gaps[n, i]) > GAP_TOL:
-                failures.append(f"contact gap: {digit} {gaps[n, i] * 1000:.1f} mm")
-            _, out = _contact_frames(model, grasp, pose, digit, 0.5)
-            out_w = wrist[n, :3, :3] @ out[n]
-            toward = normalize(point[0] - nearest[n, i])
-            if np.dot(toward, out_w) < math.cos(PAD_CONE):
-                failures.append(f"pad side: {digit}")
-        worst = int(np.argmin(gaps[n]))
-        if gaps[n, worst] < -PENETRATION_TOL:
-            failures.append(f"penetration: {SEGMENTS[worst]} {-gaps[n, worst] * 1000:.1f} mm")
-        if overlap[n] > OVERLAP_TOL:
-            failures.append(f"digits overlap: {overlap[n] * 1000:.1f} mm")
-        if not (within[n] and coupled[n]):
+    for k in range(n):
+        failures = [f"contact gap: {d} {contact_gap[k, j] * 1000:.1f} mm" for j, d in enumerate(digits)
+                    if abs(contact_gap[k, j]) > GAP_TOL]
+        failures += [f"pad side: {d}" for j, d in enumerate(digits) if not pad_ok[k, j]]
+        worst = int(np.argmin(gaps[k]))
+        if gaps[k, worst] < -PENETRATION_TOL:
+            failures.append(f"penetration: {SEGMENTS[worst]} {-gaps[k, worst] * 1000:.1f} mm")
+        if overlap[k] > OVERLAP_TOL:
+            failures.append(f"digits overlap: {overlap[k] * 1000:.1f} mm")
+        if not (within[k] and coupled[k]):
             failures.append("joint limits")
-        if not mcp_ok[n]:
+        if not mcp_ok[k]:
             failures.append("MCP coupling")
-        opp = _opposition(surface, contacts, wrist[n], model)
-        if not opp["crosses"] or max(opp["thumb_angle"], opp["finger_angle"]) > OPPOSITION_TOL:
-            failures.append(f"opposition: {math.degrees(max(opp['thumb_angle'], opp['finger_angle'])):.0f} deg")
-        if not approach_ok[n]:
+        worst_opp = max(opp["thumb_angle"][k], opp["finger_angle"][k])
+        if not opp["crosses"][k] or worst_opp > OPPOSITION_TOL:
+            failures.append(f"opposition: {math.degrees(worst_opp):.0f} deg")
+        if not approach_ok[k]:
             failures.append("approach: no clear path for the open hand")
-        pts = np.array([c.point for c in contacts])
-        inward = -np.array([c.normal for c in contacts])
-        metrics = quality.grasp_metrics(pts, inward, surface.centre_of_mass, surface.torque_scale, mu)
-        metrics.update(
-            max_gap=float(max(abs(c.gap) for c in contacts)),
-            max_penetration=float(max(0.0, -gaps[n].min())),
-            digit_overlap=float(max(0.0, overlap[n])),
-            thumb_opposition_deg=math.degrees(opp["thumb_angle"]),
-            finger_opposition_deg=math.degrees(opp["finger_angle"]),
-            thesis_opposition_error_mm=opp["thesis_error"] * 1000,
-        )
-        results.append(GraspCandidate(q[n].copy(), wrist[n].copy(), q_open[n], approach[n], float(standoff),
+        contacts = [Contact(d, SEGMENTS[i], points[k, j], normals[k, j], float(contact_gap[k, j]))
+                    for j, (d, i) in enumerate(zip(digits, contact_idx))]
+        metrics = {
+            "u": float(u[k]), "epsilon": float("nan"), "force_closure": False, "antipodal": None,
+            "antipodal_margin_deg": None,
+            "max_gap": float(np.abs(contact_gap[k]).max()),
+            "max_penetration": float(max(0.0, -gaps[k].min())),
+            "digit_overlap": float(max(0.0, overlap[k])),
+            "thumb_opposition_deg": math.degrees(opp["thumb_angle"][k]),
+            "finger_opposition_deg": math.degrees(opp["finger_angle"][k]),
+            "thesis_opposition_error_mm": float(opp["thesis_error"][k] * 1000),
+        }
+        results.append(GraspCandidate(q[k].copy(), wrist[k].copy(), q_open[k], approach[k], float(standoff),
                                       contacts, metrics, not failures, failures))
+    # The wrench-space measure needs a convex hull per candidate: only for the best valid
+    # ones by u (and the best invalid one, for the report).
+    valid = sorted((c for c in results if c.valid), key=lambda c: c.metrics["u"])[:scored]
+    invalid = sorted((c for c in results if not c.valid), key=lambda c: (len(c.failures), c.metrics["u"]))[:1]
+    for c in valid + invalid:
+        pts = np.array([x.point for x in c.contacts])
+        inward = -np.array([x.normal for x in c.contacts])
+        c.metrics.update(quality.grasp_metrics(pts, inward, surface.centre_of_mass, surface.torque_scale, mu))
     return results
 
 
-def _opposition(surface, contacts, wrist, model):
-    thumb = contacts[0]
-    others = contacts[1:]
-    vf = np.mean([c.point for c in others], axis=0)
-    line = vf - thumb.point
-    length = np.linalg.norm(line)
-    direction = line / max(length, 1e-12)
-    thumb_angle = math.acos(np.clip(np.dot(direction, -thumb.normal), -1, 1))
-    mean_normal = normalize(np.mean([c.normal for c in others], axis=0))
-    finger_angle = math.acos(np.clip(np.dot(direction, mean_normal), -1, 1))
-    inner = thumb.point + line * np.linspace(0.1, 0.9, 9)[:, None]
-    crosses = bool((surface.sdf(inner) < 0).any())
+def _opposition(surface, points, normals, wrist):
+    """Thumb against the virtual finger (SPEC 3, after Iberall): angles, crossing, thesis error."""
+    thumb, thumb_n = points[:, 0], normals[:, 0]
+    vf = points[:, 1:].mean(axis=1)
+    direction = normalize(vf - thumb)
+    thumb_angle = np.arccos(np.clip(np.einsum("ni,ni->n", direction, -thumb_n), -1, 1))
+    mean_normal = normalize(normals[:, 1:].mean(axis=1))
+    finger_angle = np.arccos(np.clip(np.einsum("ni,ni->n", direction, mean_normal), -1, 1))
+    inner = thumb[:, None] + (vf - thumb)[:, None] * np.linspace(0.1, 0.9, 9)[:, None]
+    crosses = (surface.sdf(inner) < 0).any(axis=1)
     # The thesis condition (4.3) in the hand frame: equal x and z of thumb and combined fingers.
-    rt = wrist[:3, :3].T
-    local = rt @ (vf - thumb.point)
+    local = np.einsum("nji,nj->ni", wrist[:, :3, :3], vf - thumb)
     return {"thumb_angle": thumb_angle, "finger_angle": finger_angle, "crosses": crosses,
-            "thesis_error": float(np.hypot(local[0], local[2]))}
+            "thesis_error": np.hypot(local[:, 0], local[:, 2])}
 
 
 OPEN_FRACTIONS = (0.35, 0.6, 1.0)
@@ -733,7 +806,7 @@ def _approach(model, surface, grasp, q, wrist):
 def _rank(cands, ranking, keep):
     def key(c):
         m = c.metrics
-        eps = m["epsilon"]
+        eps = m["epsilon"] if np.isfinite(m["epsilon"]) else -np.inf
         margin = m.get("antipodal_margin_deg") or 0.0
         if ranking == "EPSILON":
             return (not c.valid, -eps, -margin, m["u"])
