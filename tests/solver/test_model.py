@@ -77,7 +77,7 @@ def corrupt(tmp_path, old, new):
     ("proximal = 0.218", "proximal = 'long'", "fingers.index.proximal", "expected a number"),
     ("proximal = 0.218", "", "fingers.index.proximal", "missing"),
     ("index_pip = [0.0, 110.0]", "index_pip = [110.0, 0.0]", "limits.index_pip", "minimum is greater"),
-    ("cmc = [0.073, 0.05, 0.088]", "cmc = [0.073, 0.05]", "thumb.cmc", "list of 3"),
+    ("cmc = [0.22, 0.01, 0.087]", "cmc = [0.22, 0.01]", "thumb.cmc", "list of 3"),
     ("radius_mm = [12.0, 10.5, 9.5]", "radius_mm = [12.0, nan, 9.5]", "thumb.radius_mm[1]", "finite"),
     ("dip_per_pip = 0.6666666666666666", "dip_per_pip = true", "coupling.dip_per_pip", "expected a number"),
     ('fingers = ["index", "middle"]', 'fingers = ["index", "thumb"]', "coupling.mcp_difference[0].fingers", "two different"),
