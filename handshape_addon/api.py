@@ -141,3 +141,257 @@ def segments(hand) -> dict:
         if radius is not None:
             out[pb.name] = (mw @ pb.head, mw @ pb.tail, float(radius))
     return out
+
+
+# -- objects ----------------------------------------------------------------------------------
+
+def add_object(context=None, shape="CYLINDER", dimensions=(0.04, 0.04, 0.10), location=(0.0, 0.0, 0.0),
+               rotation=(0.0, 0.0, 0.0), name=None) -> bpy.types.Object:
+    """Add a closed primitive mesh (the thesis's ADD PRIMITIVE OBJECT) and make it the scene's target.
+
+    `dimensions` are the full sizes along X, Y, Z (a sphere uses X as its diameter, a
+    cylinder X and Y as its diameter and Z as its height); `rotation` is Euler XYZ radians.
+    """
+    import bmesh
+    context = _context(context)
+    if context.scene is None or context.mode != "OBJECT":
+        raise HandshapeError("Add Object works in Object Mode: press Tab to leave Edit Mode first")
+    if shape not in ("BOX", "CYLINDER", "SPHERE"):
+        raise HandshapeError(f"Unknown shape {shape!r}: use BOX, CYLINDER or SPHERE")
+    dims = [float(v) for v in dimensions]
+    if len(dims) != 3 or not all(math.isfinite(v) and 0.001 <= v <= 2.0 for v in dims):
+        raise HandshapeError(f"Dimensions {tuple(dimensions)} must be three sizes between 0.001 and 2 m")
+    if not all(math.isfinite(v) for v in tuple(location) + tuple(rotation)):
+        raise HandshapeError("Location and rotation must be finite numbers")
+    if shape == "SPHERE":
+        dims = [dims[0]] * 3
+    if shape == "CYLINDER":
+        dims = [dims[0], dims[0], dims[2]]
+    bm = bmesh.new()
+    try:
+        if shape == "BOX":
+            bmesh.ops.create_cube(bm, size=1.0)
+            bmesh.ops.scale(bm, vec=dims, verts=bm.verts)
+        elif shape == "CYLINDER":
+            bmesh.ops.create_cone(bm, cap_ends=True, segments=64, radius1=dims[0] / 2, radius2=dims[0] / 2,
+                                  depth=dims[2])
+        else:
+            bmesh.ops.create_uvsphere(bm, u_segments=64, v_segments=32, radius=dims[0] / 2)
+        mesh = bpy.data.meshes.new(name or shape.capitalize())
+        bm.to_mesh(mesh)
+    finally:
+        bm.free()
+    obj = bpy.data.objects.new(name or shape.capitalize(), mesh)
+    obj.location = location
+    obj.rotation_euler = rotation
+    context.collection.objects.link(obj)
+    obj.handshape.primitive = shape
+    obj.handshape.primitive_size = dims
+    obj.color = (0.35, 0.55, 0.85, 1.0)
+    context.scene.handshape.target = obj
+    return obj
+
+
+def clear_target(context=None) -> str:
+    """Remove the scene's target if Add Object made it, otherwise just stop targeting it."""
+    context = _context(context)
+    target = context.scene.handshape.target
+    if target is None:
+        raise HandshapeError("No target to clear")
+    name = target.name
+    context.scene.handshape.target = None
+    if target.handshape.primitive and target.library is None:
+        mesh = target.data
+        bpy.data.objects.remove(target)
+        if mesh.users == 0:
+            bpy.data.meshes.remove(mesh)
+        return f"Removed '{name}'"
+    return f"'{name}' is no longer the target (it was not made by Add Object, so it stays)"
+
+
+# -- planning ---------------------------------------------------------------------------------
+
+def _check_grasp_inputs(hand, target):
+    from .scene_geometry import TargetError, check_target, hand_scale_ok
+    check_hand(hand)
+    if hand.library is not None or hand.data.library is not None:
+        raise HandshapeError(f"Hand '{hand.name}' is linked from a library: make it local first "
+                             "(Object > Relations > Make Local)")
+    uniform, _ = hand_scale_ok(hand)
+    if not uniform:
+        raise HandshapeError(f"Hand '{hand.name}' is scaled non-uniformly: apply or reset its scale first")
+    try:
+        check_target(target)
+    except TargetError as exc:
+        raise HandshapeError(str(exc)) from None
+
+
+def plan(hand, target, grasp="PINCH", friction=0.5, ranking="EPSILON", candidates=5, seed=0):
+    """Plan a precision grasp of `target` by `hand` without changing the scene.
+
+    Returns the solver's PlanResult; poses and points are in the hand's armature space.
+    """
+    from .scene_geometry import TargetError, surface_for
+    from .solver import planner
+    _check_grasp_inputs(hand, target)
+    model = model_for(hand)
+    bpy.context.view_layer.update()  # world matrices of objects moved since the last update
+    try:
+        surface = surface_for(hand, target)
+        return planner.plan(model, surface, grasp, mu=friction, ranking=ranking, candidates=candidates, seed=seed)
+    except (TargetError, planner.PlanningError) as exc:
+        raise HandshapeError(str(exc)) from None
+
+
+def _root(hand):
+    return hand.pose.bones[rig_layout.bone_name(rig_layout.ROOT, hand.handshape.side)]
+
+
+def set_wrist(hand, wrist, update=True):
+    """Pose the root bone so that the hand frame sits at `wrist` (4x4, armature space)."""
+    from mathutils import Matrix
+    pb = _root(hand)
+    rest = pb.bone.matrix_local
+    pb.matrix_basis = rest.inverted() @ Matrix([list(r) for r in wrist]) @ rest
+    if update:
+        bpy.context.view_layer.update()
+
+
+def get_wrist(hand):
+    """The hand frame's pose in armature space (4x4 nested lists) from the root bone."""
+    pb = _root(hand)
+    rest = pb.bone.matrix_local
+    m = rest @ pb.matrix_basis @ rest.inverted()
+    return [list(r) for r in m]
+
+
+def store_result(hand, target, result):
+    """Keep the ranked candidates on the hand object (they are saved with the file)."""
+    hs = hand.handshape
+    hs.candidates.clear()
+    mw, tw_inv = hand.matrix_world, target.matrix_world.inverted()
+    rot, trot = mw.to_3x3(), tw_inv.to_3x3()
+    for cand in result.candidates:
+        item = hs.candidates.add()
+        item.grasp = result.grasp
+        item.valid = cand.valid
+        item.failures = "; ".join(cand.failures)
+        item.angles = [float(a) for a in cand.angles]
+        item.open_angles = [float(a) for a in cand.open_angles]
+        item.wrist = [float(v) for v in cand.wrist.ravel()]
+        item.approach = [float(v) for v in cand.approach]
+        item.standoff = cand.standoff
+        m = cand.metrics
+        item.u = m["u"]
+        item.epsilon = m["epsilon"]
+        item.force_closure = bool(m["force_closure"])
+        item.antipodal = "n/a" if m["antipodal"] is None else ("yes" if m["antipodal"] else "no")
+        item.max_gap = m["max_gap"]
+        item.max_penetration = m["max_penetration"]
+        item.digit_overlap = m["digit_overlap"]
+        item.thumb_opposition = m["thumb_opposition_deg"]
+        item.finger_opposition = m["finger_opposition_deg"]
+        item.thesis_error = m["thesis_opposition_error_mm"]
+        for c in cand.contacts:
+            ci = item.contacts.add()
+            ci.digit, ci.segment, ci.gap = c.digit, rig_layout.bone_name(c.segment, hand.handshape.side), c.gap
+            world = mw @ _vec(c.point)
+            normal = (rot @ _vec(c.normal)).normalized()
+            ci.point, ci.normal = world, normal
+            ci.point_local, ci.normal_local = tw_inv @ world, (trot @ normal).normalized()
+    hs.active_candidate = 0
+    hs.result_target = target.name
+    hs.result_seconds = result.seconds
+    hs.result_message = result.reason or ""
+
+
+def _vec(v):
+    from mathutils import Vector
+    return Vector([float(x) for x in v])
+
+
+def apply_candidate(hand, index=None):
+    """Pose the hand as a stored candidate (the active one by default)."""
+    check_hand(hand)
+    hs = hand.handshape
+    if not len(hs.candidates):
+        raise HandshapeError(f"Hand '{hand.name}' has no stored grasp: click Calculate first")
+    index = hs.active_candidate if index is None else index
+    if not 0 <= index < len(hs.candidates):
+        raise HandshapeError(f"Candidate {index + 1} does not exist: there are {len(hs.candidates)}")
+    cand = hs.candidates[index]
+    hs.active_candidate = index
+    set_joint_angles(hand, {d: math.degrees(a) for d, a in zip(DOF_NAMES, cand.angles)}, update=False)
+    set_wrist(hand, [cand.wrist[4 * r:4 * r + 4] for r in range(4)])
+    return cand
+
+
+def calculate(hand, target, grasp="PINCH", friction=0.5, ranking="EPSILON", candidates=5, seed=0):
+    """Plan, store the ranked candidates on the hand and pose it as the best one.
+
+    When nothing is valid the candidates are stored for inspection but the rig is left as it was.
+    """
+    result = plan(hand, target, grasp, friction, ranking, candidates, seed)
+    store_result(hand, target, result)
+    if result.valid:
+        apply_candidate(hand, 0)
+    return result
+
+
+# -- animation --------------------------------------------------------------------------------
+
+def animate(hand, frame_start=1, frame_end=40, context=None):
+    """Key the reach to the active candidate over the frame range (SPEC 5); returns the deepest
+    penetration along the planned path in metres.
+
+    Only the hand's joint and root channels get keys; keys already there outside the range,
+    and on every other channel and object, stay.
+    """
+    from . import keys
+    from .scene_geometry import TargetError, surface_for
+    from .solver.animation import reach_keys
+    context = _context(context)
+    check_hand(hand)
+    if not (isinstance(frame_start, int) and isinstance(frame_end, int)) or frame_end <= frame_start:
+        raise HandshapeError(f"Frame range {frame_start}-{frame_end}: the end must come after the start")
+    hs = hand.handshape
+    if not len(hs.candidates):
+        raise HandshapeError(f"Hand '{hand.name}' has no grasp to animate: click Calculate first")
+    cand = hs.candidates[hs.active_candidate]
+    if not cand.valid:
+        raise HandshapeError("The active candidate is not a valid grasp: pick a valid one or Calculate again")
+    target = bpy.data.objects.get(hs.result_target)
+    if target is None:
+        raise HandshapeError(f"The grasped object '{hs.result_target}' is gone: Calculate again")
+    _check_grasp_inputs(hand, target)
+    bpy.context.view_layer.update()
+    try:
+        surface = surface_for(hand, target)
+    except TargetError as exc:
+        raise HandshapeError(str(exc)) from None
+    import numpy as np
+    model = model_for(hand)
+    wrist = np.array(cand.wrist).reshape(4, 4)
+    try:
+        plan_keys, worst = reach_keys(model, surface, np.array(cand.angles), np.array(cand.open_angles), wrist,
+                                      np.array(cand.approach), cand.standoff, frame_start, frame_end)
+    except ValueError as exc:
+        raise HandshapeError(str(exc)) from None
+    bones = [pb.name for pb in hand.pose.bones]
+    keys.clear_range(hand, keys.channels_of(hand, bones), frame_start, frame_end)
+    root = _root(hand)
+    quat_prev = None
+    for key in plan_keys:
+        set_joint_angles(hand, {d: math.degrees(a) for d, a in zip(DOF_NAMES, key.angles)}, update=False)
+        set_wrist(hand, key.wrist.tolist(), update=False)
+        if quat_prev is not None and quat_prev.dot(root.rotation_quaternion) < 0:
+            root.rotation_quaternion = -root.rotation_quaternion  # keep the shorter way round
+        quat_prev = root.rotation_quaternion.copy()
+        for pb in hand.pose.bones:
+            if pb == root:
+                keys.insert(hand, pb, "location", key.frame)
+                keys.insert(hand, pb, "rotation_quaternion", key.frame)
+            else:
+                keys.insert(hand, pb, "rotation_euler", key.frame)
+    context.scene.frame_set(frame_end)
+    return worst

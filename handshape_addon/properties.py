@@ -1,8 +1,9 @@
 """Settings: `Scene.handshape` for the session, `Object.handshape` for what belongs to a hand."""
 import bpy
-from bpy.props import BoolProperty, EnumProperty, FloatProperty, PointerProperty, StringProperty
+from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProperty, FloatVectorProperty,
+                       IntProperty, PointerProperty, StringProperty)
 
-from .solver.model import HAND_LENGTH_RANGE
+from .solver.model import DOF_NAMES, HAND_LENGTH_RANGE
 
 SIDE_ITEMS = (("RIGHT", "Right", "A right hand (bone suffix .R)"),
               ("LEFT", "Left", "A left hand, the mirror image of the right (bone suffix .L)"))
@@ -14,6 +15,25 @@ def _is_hand(_self, obj):
 
 def _is_mesh(_self, obj):
     return obj.type == "MESH" and not obj.handshape.skin_of
+
+
+GRASP_ITEMS = (
+    ("PINCH", "Pinch", "Thumb and index fingertip pads"),
+    ("TRIPOD", "Tripod", "Thumb, index and middle fingertip pads"),
+    ("FIVE_FINGER", "Five Finger", "The thumb against all four fingertip pads"),
+    ("LATERAL", "Lateral", "Key pinch: the thumb pad against the side of the index middle phalanx"),
+)
+RANKING_ITEMS = (
+    ("EPSILON", "Epsilon", "Valid grasps first, then the Ferrari-Canny epsilon, then u"),
+    ("CENTROID", "Centroid", "The thesis ranking: valid first, then u (contact centroid to centre of mass)"),
+)
+SHAPE_ITEMS = (("BOX", "Box", "A box"), ("CYLINDER", "Cylinder", "A cylinder along its local Z"),
+               ("SPHERE", "Sphere", "A sphere (uses the X dimension as diameter)"))
+
+
+def friction_property():
+    return FloatProperty(name="Friction", description="Coulomb friction coefficient of the contacts", default=0.5,
+                         min=0.0, max=5.0, soft_max=1.5)
 
 
 def hand_length_property(**kw):
@@ -31,6 +51,53 @@ class HandshapeSceneSettings(bpy.types.PropertyGroup):
                             description="The mesh object to grasp")
     hand_length: hand_length_property()
     side: EnumProperty(name="Side", items=SIDE_ITEMS, default="RIGHT")
+    shape: EnumProperty(name="Shape", items=SHAPE_ITEMS, default="CYLINDER")
+    dimensions: FloatVectorProperty(name="Dimensions", size=3, subtype="XYZ_LENGTH", unit="LENGTH",
+                                    default=(0.04, 0.04, 0.10), min=0.001, soft_max=0.5)
+    object_location: FloatVectorProperty(name="Location", size=3, subtype="TRANSLATION", unit="LENGTH",
+                                         default=(0.0, 0.0, 0.0))
+    grasp: EnumProperty(name="Grasp", items=GRASP_ITEMS, default="PINCH")
+    friction: friction_property()
+    ranking: EnumProperty(name="Ranking", items=RANKING_ITEMS, default="EPSILON")
+    candidates: IntProperty(name="Candidates", default=5, min=1, max=20)
+    frame_start: IntProperty(name="Start", default=1, min=0)
+    frame_end: IntProperty(name="End", default=40, min=1)
+
+
+class HandshapeContact(bpy.types.PropertyGroup):
+    digit: StringProperty(name="Digit")
+    segment: StringProperty(name="Segment")
+    point: FloatVectorProperty(name="Point", size=3, subtype="TRANSLATION", unit="LENGTH",
+                               description="Contact point on the object, world space")
+    normal: FloatVectorProperty(name="Normal", size=3, subtype="DIRECTION",
+                                description="Outward surface normal, world space")
+    point_local: FloatVectorProperty(name="Point (Object)", size=3, subtype="TRANSLATION", unit="LENGTH",
+                                     description="Contact point in the object's local frame")
+    normal_local: FloatVectorProperty(name="Normal (Object)", size=3, subtype="DIRECTION")
+    gap: FloatProperty(name="Gap", unit="LENGTH", description="Skin to surface; negative is penetration")
+
+
+class HandshapeCandidate(bpy.types.PropertyGroup):
+    grasp: StringProperty(name="Grasp")
+    valid: BoolProperty(name="Valid")
+    failures: StringProperty(name="Failures", description="The constraints this candidate breaks")
+    angles: FloatVectorProperty(name="Joint Angles", size=len(DOF_NAMES), subtype="NONE",
+                                description="Radians, in the order of handshape_addon.solver.DOF_NAMES")
+    open_angles: FloatVectorProperty(name="Open Angles", size=len(DOF_NAMES))
+    wrist: FloatVectorProperty(name="Wrist", size=16, description="Wrist pose in armature space, row-major 4x4")
+    approach: FloatVectorProperty(name="Approach", size=3, subtype="DIRECTION")
+    standoff: FloatProperty(name="Stand-off", unit="LENGTH")
+    u: FloatProperty(name="u", unit="LENGTH", description="Object centre of mass to contact centroid (thesis 4.2)")
+    epsilon: FloatProperty(name="Epsilon", description="Ferrari-Canny L1 grasp quality; nan when not computed")
+    force_closure: BoolProperty(name="Force Closure")
+    antipodal: StringProperty(name="Antipodal", description="Nguyen's two-contact test (yes, no, or n/a)")
+    max_gap: FloatProperty(name="Largest Gap", unit="LENGTH")
+    max_penetration: FloatProperty(name="Largest Penetration", unit="LENGTH")
+    digit_overlap: FloatProperty(name="Digit Overlap", unit="LENGTH")
+    thumb_opposition: FloatProperty(name="Thumb Opposition", description="Degrees")
+    finger_opposition: FloatProperty(name="Finger Opposition", description="Degrees")
+    thesis_error: FloatProperty(name="Thesis Opposition Error", description="Millimetres (thesis 4.3)")
+    contacts: CollectionProperty(type=HandshapeContact)
 
 
 class HandshapeObjectSettings(bpy.types.PropertyGroup):
@@ -41,9 +108,17 @@ class HandshapeObjectSettings(bpy.types.PropertyGroup):
                              description="The rigs/*.toml file this hand was built from")
     skin_of: StringProperty(name="Skin Of", options={"HIDDEN"},
                             description="For a skin capsule: the bone it covers")
+    primitive: StringProperty(name="Primitive", options={"HIDDEN"},
+                              description="BOX, CYLINDER or SPHERE for an object from Add Object")
+    primitive_size: FloatVectorProperty(name="Primitive Size", size=3, options={"HIDDEN"})
+    candidates: CollectionProperty(type=HandshapeCandidate)
+    active_candidate: IntProperty(name="Candidate", default=0, min=0)
+    result_target: StringProperty(name="Planned For", description="The target the stored candidates grasp")
+    result_message: StringProperty(name="Result")
+    result_seconds: FloatProperty(name="Plan Time")
 
 
-classes = (HandshapeSceneSettings, HandshapeObjectSettings)
+classes = (HandshapeContact, HandshapeCandidate, HandshapeSceneSettings, HandshapeObjectSettings)
 _register_classes, _unregister_classes = bpy.utils.register_classes_factory(classes)
 
 

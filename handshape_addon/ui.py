@@ -1,7 +1,10 @@
 """The sidebar tab "Handshape" in the 3D Viewport."""
+import math
+
 import bpy
 
 from . import rig
+from .solver import DOF_NAMES
 
 
 class HandshapePanel:
@@ -10,13 +13,17 @@ class HandshapePanel:
     bl_category = "Handshape"
 
 
+def _split(layout):
+    layout.use_property_split = True
+    layout.use_property_decorate = False
+    return layout
+
+
 class HANDSHAPE_PT_hand(HandshapePanel, bpy.types.Panel):
     bl_label = "Hand"
 
     def draw(self, context):
-        layout = self.layout
-        layout.use_property_split = True
-        layout.use_property_decorate = False
+        layout = _split(self.layout)
         settings = context.scene.handshape
         col = layout.column()
         col.prop(settings, "hand_length")
@@ -32,5 +39,83 @@ class HANDSHAPE_PT_hand(HandshapePanel, bpy.types.Panel):
             layout.operator("handshape.reset_pose", icon="LOOP_BACK")
 
 
-classes = (HANDSHAPE_PT_hand,)
+class HANDSHAPE_PT_object(HandshapePanel, bpy.types.Panel):
+    bl_label = "Object"
+
+    def draw(self, context):
+        layout = _split(self.layout)
+        s = context.scene.handshape
+        layout.prop(s, "shape")
+        layout.prop(s, "dimensions")
+        layout.prop(s, "object_location")
+        op = layout.operator("handshape.add_object", icon="MESH_CYLINDER")
+        op.shape, op.dimensions, op.location = s.shape, s.dimensions, s.object_location
+        layout.prop(s, "target")
+        row = layout.row(align=True)
+        row.operator("handshape.use_selected", icon="RESTRICT_SELECT_OFF")
+        row.operator("handshape.clear", icon="X")
+
+
+class HANDSHAPE_PT_grasp(HandshapePanel, bpy.types.Panel):
+    bl_label = "Grasp"
+
+    def draw(self, context):
+        layout = _split(self.layout)
+        s = context.scene.handshape
+        layout.prop(s, "grasp")
+        layout.prop(s, "friction")
+        layout.prop(s, "ranking")
+        layout.prop(s, "candidates")
+        op = layout.operator("handshape.calculate", icon="PLAY")
+        op.grasp, op.friction, op.ranking, op.candidates = s.grasp, s.friction, s.ranking, s.candidates
+        col = layout.column(align=True)
+        col.prop(s, "frame_start")
+        col.prop(s, "frame_end")
+        op = layout.operator("handshape.animate", icon="ANIM")
+        op.frame_start, op.frame_end = s.frame_start, s.frame_end
+
+
+class HANDSHAPE_PT_results(HandshapePanel, bpy.types.Panel):
+    bl_label = "Results"
+
+    @classmethod
+    def poll(cls, context):
+        hand = context.scene.handshape.hand
+        return hand is not None and len(hand.handshape.candidates) > 0
+
+    def draw(self, context):
+        layout = self.layout
+        hs = context.scene.handshape.hand.handshape
+        i = min(hs.active_candidate, len(hs.candidates) - 1)
+        cand = hs.candidates[i]
+        row = layout.row(align=True)
+        prev = row.operator("handshape.show_candidate", text="", icon="TRIA_LEFT")
+        prev.index = max(0, i - 1)
+        row.label(text=f"{cand.grasp.replace('_', ' ').title()} {i + 1} / {len(hs.candidates)}"
+                       f"{'' if cand.valid else '  (not valid)'}")
+        nxt = row.operator("handshape.show_candidate", text="", icon="TRIA_RIGHT")
+        nxt.index = min(len(hs.candidates) - 1, i + 1)
+        if hs.result_message:
+            layout.label(text=hs.result_message, icon="ERROR")
+        box = layout.box()
+        col = box.column(align=True)
+        col.label(text=f"u {cand.u * 1000:.1f} mm   epsilon {cand.epsilon:.3f}   "
+                       f"force closure {'yes' if cand.force_closure else 'no'}")
+        col.label(text=f"gap {cand.max_gap * 1000:.2f} mm   penetration {cand.max_penetration * 1000:.2f} mm   "
+                       f"antipodal {cand.antipodal}")
+        col.label(text=f"opposition {max(cand.thumb_opposition, cand.finger_opposition):.1f} deg   "
+                       f"thesis error {cand.thesis_error:.1f} mm")
+        wrist = cand.wrist
+        col.label(text=f"wrist ({wrist[3] * 1000:.0f}, {wrist[7] * 1000:.0f}, {wrist[11] * 1000:.0f}) mm")
+        angles = dict(zip(DOF_NAMES, cand.angles))
+        for c in cand.contacts:
+            box = layout.box()
+            col = box.column(align=True)
+            p = c.point_local
+            col.label(text=f"{c.digit.title()}: ({p[0] * 1000:.1f}, {p[1] * 1000:.1f}, {p[2] * 1000:.1f}) mm")
+            dofs = [d for d in DOF_NAMES if d.startswith(c.digit + "_")]
+            col.label(text="  ".join(f"{d.split('_', 1)[1]} {math.degrees(angles[d]):.0f}" for d in dofs))
+
+
+classes = (HANDSHAPE_PT_hand, HANDSHAPE_PT_object, HANDSHAPE_PT_grasp, HANDSHAPE_PT_results)
 register, unregister = bpy.utils.register_classes_factory(classes)

@@ -1,6 +1,6 @@
-from . import hand
+from . import grasp, hand
 
-modules = (hand,)
+modules = (hand, grasp)
 
 
 def register():

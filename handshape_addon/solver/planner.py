@@ -28,6 +28,7 @@ from .geometry_ops import axis_angle, normalize, rotation_between, segment_dista
 from .ik import finger_ik, thumb_ik
 from .kinematics import SEGMENTS, capsules, finger_frames, forward_kinematics, segment_length, segment_radius
 from .model import DOF_INDEX, DOF_NAMES, FINGERS, HandModel
+from .surface import proxy_for
 
 GRASPS = {
     "PINCH": ("thumb", "index"),
@@ -139,6 +140,7 @@ def plan(model: HandModel, surface, grasp="PINCH", mu=0.5, ranking="EPSILON", ca
         raise PlanningError(f"object too small for a {grasp.lower().replace('_', '-')} grasp: it is at most "
                             f"{widest * 100:.1f} cm across, this grasp needs at least {w_min * 100:.1f} cm")
     rng = np.random.default_rng(seed)
+    exact, surface = surface, proxy_for(surface)
     pairs = _opposition_pairs(surface, rng, w_min, w_max)
     if pairs is None:
         return PlanResult(grasp, [], f"no opposing surface points {w_min * 100:.1f}-{w_max * 100:.1f} cm apart "
@@ -147,8 +149,8 @@ def plan(model: HandModel, surface, grasp="PINCH", mu=0.5, ranking="EPSILON", ca
     if cands is None:
         return PlanResult(grasp, [], "no wrist pose keeps the palm and the other digits out of the object",
                           time.perf_counter() - t0)
-    q = _refine(model, surface, grasp, cands)
-    evaluated = _evaluate(model, surface, grasp, q, cands["wrist"], mu)
+    q = _refine(model, surface, grasp, cands, exact)
+    evaluated = _evaluate(model, exact, grasp, q, cands["wrist"], mu, search_surface=surface)
     ranked = _rank(evaluated, ranking, candidates)
     reason = None
     if not ranked or not ranked[0].valid:
@@ -482,7 +484,7 @@ def _contact_axis_points(model, grasp, q, wrist, digit):
     return transform_points(wrist[:, None], pts), radii[i]
 
 
-def _refine(model, surface, grasp, c):
+def _refine(model, surface, grasp, c, exact):
     q = c["q"].copy()
     wrist = c["wrist"]
     inv = _inverse(wrist)
@@ -501,10 +503,12 @@ def _refine(model, surface, grasp, c):
     # Bring every contact skin onto the surface: the axis point nearest the surface is put
     # exactly one radius above its closest surface point, at the same fraction along the
     # segment; repeated, this converges on curved surfaces too.
-    for _ in range(3):
+    for step in range(3):
+        # The last pass measures on the exact surface, so contacts are exact, not proxied.
+        measure = exact if step == 2 else surface
         for digit in digits:
-            nearest, s, r = _nearest_on_contact_segment(model, grasp, q, wrist, surface, digit)
-            contact, normal = surface.closest(nearest)
+            nearest, s, r = _nearest_on_contact_segment(model, grasp, q, wrist, measure, digit)
+            contact, normal = measure.closest(nearest)
             target = contact + r * normal
             if digit == "thumb":
                 _solve_thumb(model, q, inv, target, normal, s)
@@ -659,8 +663,9 @@ def segment_gaps(surface, heads, tails, radii, samples=SAMPLES_PER_SEGMENT):
     return best - radii, best_pt
 
 
-def _evaluate(model, surface, grasp, q, wrist, mu, scored=5):
-    """Check every candidate against SPEC section 3; grasp quality for the best valid ones."""
+def _evaluate(model, surface, grasp, q, wrist, mu, scored=5, search_surface=None):
+    """Check every candidate against SPEC section 3 on the exact surface; grasp quality for the
+    best valid ones. The approach path is checked on the search surface (many poses)."""
     digits = GRASPS[grasp]
     n = len(q)
     heads, tails, radii = capsules(model, q)
@@ -680,7 +685,7 @@ def _evaluate(model, surface, grasp, q, wrist, mu, scored=5):
     within = model.within_limits(q)
     coupled = np.all(np.abs(model.couple_dip(q) - q) < 1e-9, axis=-1)
     mcp_ok = model.mcp_inequalities_hold(q)
-    q_open, approach, standoff, approach_ok = _approach(model, surface, grasp, q, wrist)
+    q_open, approach, standoff, approach_ok = _approach(model, search_surface or surface, grasp, q, wrist)
     opp = _opposition(surface, points, normals, wrist)
     u = np.linalg.norm(points.mean(axis=1) - surface.centre_of_mass, axis=1)
 

@@ -1,0 +1,199 @@
+"""Object, grasp and animation operators: read options, call `api`, report."""
+import bpy
+from bpy.props import EnumProperty, FloatVectorProperty, IntProperty
+
+from .. import api
+from ..properties import GRASP_ITEMS, RANKING_ITEMS, SHAPE_ITEMS, friction_property
+from .hand import _hand_poll, _object_mode_poll
+
+
+def _target_poll(cls, context):
+    if not _hand_poll(cls, context):
+        return False
+    if context.scene.handshape.target is None:
+        cls.poll_message_set("No target: click Add Object or select a mesh and click Use Selected")
+        return False
+    return True
+
+
+class HANDSHAPE_OT_add_object(bpy.types.Operator):
+    """Add a box, cylinder or sphere to grasp and make it the target"""
+
+    bl_idname = "handshape.add_object"
+    bl_label = "Add Object"
+    bl_options = {"REGISTER", "UNDO"}
+
+    shape: EnumProperty(name="Shape", items=SHAPE_ITEMS, default="CYLINDER")
+    dimensions: FloatVectorProperty(name="Dimensions", size=3, subtype="XYZ_LENGTH", unit="LENGTH",
+                                    default=(0.04, 0.04, 0.10))
+    location: FloatVectorProperty(name="Location", size=3, subtype="TRANSLATION", unit="LENGTH")
+    rotation: FloatVectorProperty(name="Rotation", size=3, subtype="EULER", unit="ROTATION")
+
+    @classmethod
+    def poll(cls, context):
+        return _object_mode_poll(cls, context)
+
+    def execute(self, context):
+        try:
+            obj = api.add_object(context, self.shape, tuple(self.dimensions), tuple(self.location),
+                                 tuple(self.rotation))
+        except api.HandshapeError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        d = obj.handshape.primitive_size
+        self.report({"INFO"}, f"Added {self.shape.lower()} '{obj.name}' "
+                              f"({d[0] * 100:.1f} x {d[1] * 100:.1f} x {d[2] * 100:.1f} cm) as the target")
+        return {"FINISHED"}
+
+
+class HANDSHAPE_OT_use_selected(bpy.types.Operator):
+    """Make the active mesh object the target"""
+
+    bl_idname = "handshape.use_selected"
+    bl_label = "Use Selected"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        obj = context.active_object
+        if obj is None or obj.type != "MESH" or obj.handshape.skin_of:
+            cls.poll_message_set("Select a mesh object (not a hand's skin) first")
+            return False
+        return _object_mode_poll(cls, context)
+
+    def execute(self, context):
+        context.scene.handshape.target = context.active_object
+        self.report({"INFO"}, f"Target: '{context.active_object.name}'")
+        return {"FINISHED"}
+
+
+class HANDSHAPE_OT_clear(bpy.types.Operator):
+    """Remove the target added by Add Object (a mesh of your own is only untargeted)"""
+
+    bl_idname = "handshape.clear"
+    bl_label = "Clear"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        if not _object_mode_poll(cls, context):
+            return False
+        if context.scene.handshape.target is None:
+            cls.poll_message_set("No target to clear")
+            return False
+        return True
+
+    def execute(self, context):
+        try:
+            message = api.clear_target(context)
+        except api.HandshapeError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        self.report({"INFO"}, message)
+        return {"FINISHED"}
+
+
+class HANDSHAPE_OT_calculate(bpy.types.Operator):
+    """Plan a precision grasp of the target, pose the hand as the best and keep the ranked candidates"""
+
+    bl_idname = "handshape.calculate"
+    bl_label = "Calculate"
+    bl_options = {"REGISTER", "UNDO"}
+
+    grasp: EnumProperty(name="Grasp", items=GRASP_ITEMS, default="PINCH")
+    friction: friction_property()
+    ranking: EnumProperty(name="Ranking", items=RANKING_ITEMS, default="EPSILON")
+    candidates: IntProperty(name="Candidates", default=5, min=1, max=20)
+
+    @classmethod
+    def poll(cls, context):
+        return _target_poll(cls, context)
+
+    def execute(self, context):
+        s = context.scene.handshape
+        wm = context.window_manager
+        wm.progress_begin(0, 1)
+        try:
+            result = api.calculate(s.hand, s.target, self.grasp, self.friction, self.ranking, self.candidates)
+        except api.HandshapeError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        finally:
+            wm.progress_end()
+        name = self.grasp.lower().replace("_", "-")
+        if not result.valid:
+            self.report({"WARNING"}, f"No valid {name} grasp of '{s.target.name}': {result.reason}. "
+                                     "The hand was left as it was")
+            return {"CANCELLED"}
+        m = result.best.metrics
+        self.report({"INFO"}, f"{name.capitalize()} grasp of '{s.target.name}' in {result.seconds * 1000:.0f} ms: "
+                              f"epsilon {m['epsilon']:.3f}, u {m['u'] * 1000:.1f} mm, "
+                              f"{sum(c.valid for c in result.candidates)} valid of {len(result.candidates)} kept")
+        return {"FINISHED"}
+
+
+class HANDSHAPE_OT_show_candidate(bpy.types.Operator):
+    """Pose the hand as one of the stored grasp candidates"""
+
+    bl_idname = "handshape.show_candidate"
+    bl_label = "Show Candidate"
+    bl_options = {"REGISTER", "UNDO"}
+
+    index: IntProperty(name="Index", default=0, min=0, description="0 is the best-ranked candidate")
+
+    @classmethod
+    def poll(cls, context):
+        if not _hand_poll(cls, context):
+            return False
+        if not len(context.scene.handshape.hand.handshape.candidates):
+            cls.poll_message_set("No stored grasp: click Calculate first")
+            return False
+        return True
+
+    def execute(self, context):
+        hand = context.scene.handshape.hand
+        try:
+            cand = api.apply_candidate(hand, self.index)
+        except api.HandshapeError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        state = "valid" if cand.valid else f"not valid ({cand.failures})"
+        self.report({"INFO"}, f"Candidate {self.index + 1} of {len(hand.handshape.candidates)}: {state}, "
+                              f"epsilon {cand.epsilon:.3f}, u {cand.u * 1000:.1f} mm")
+        return {"FINISHED"}
+
+
+class HANDSHAPE_OT_animate(bpy.types.Operator):
+    """Key the reach and the closing onto the active grasp candidate"""
+
+    bl_idname = "handshape.animate"
+    bl_label = "Animate"
+    bl_options = {"REGISTER", "UNDO"}
+
+    frame_start: IntProperty(name="Start", default=1)
+    frame_end: IntProperty(name="End", default=40)
+
+    @classmethod
+    def poll(cls, context):
+        if not _hand_poll(cls, context):
+            return False
+        if not len(context.scene.handshape.hand.handshape.candidates):
+            cls.poll_message_set("No grasp to animate: click Calculate first")
+            return False
+        return True
+
+    def execute(self, context):
+        hand = context.scene.handshape.hand
+        try:
+            worst = api.animate(hand, self.frame_start, self.frame_end, context)
+        except api.HandshapeError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"Keyed the reach of '{hand.name}' on frames {self.frame_start}-{self.frame_end} "
+                              f"(deepest skin penetration along the way {worst * 1000:.1f} mm)")
+        return {"FINISHED"}
+
+
+classes = (HANDSHAPE_OT_add_object, HANDSHAPE_OT_use_selected, HANDSHAPE_OT_clear, HANDSHAPE_OT_calculate,
+           HANDSHAPE_OT_show_candidate, HANDSHAPE_OT_animate)
+register, unregister = bpy.utils.register_classes_factory(classes)

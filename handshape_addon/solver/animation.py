@@ -1,0 +1,130 @@
+"""The reach-to-grasp as keyframes (SPEC section 5), planned and checked bpy-free.
+
+From the initial pose (joints at 0, the wrist where it stands) the wrist travels to a
+stand-off behind the grasp, the fingers opening on the way to a peak aperture wider than
+the object about two thirds of the way; the wrist then moves straight along the approach
+direction into place and the digits close onto their contacts. When the straight transport
+would cut through the object, a via pose takes the hand around it.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .geometry_ops import transform_points
+from .kinematics import capsules
+
+PATH_CLEARANCE = 2e-3     # SPEC 5: no frame deeper than 2 mm
+SAMPLES_PER_SEGMENT = 12
+
+
+@dataclass
+class Key:
+    frame: int
+    angles: np.ndarray   # (n_dof,) radians
+    wrist: np.ndarray    # (4, 4) armature space
+
+
+def _translated(wrist, offset):
+    w = wrist.copy()
+    w[:3, 3] += offset
+    return w
+
+
+def _quat(m):
+    """Unit quaternion (w, x, y, z) of a rotation matrix."""
+    r = m[:3, :3]
+    w = np.sqrt(max(0.0, 1 + r[0, 0] + r[1, 1] + r[2, 2])) / 2
+    x = np.copysign(np.sqrt(max(0.0, 1 + r[0, 0] - r[1, 1] - r[2, 2])) / 2, r[2, 1] - r[1, 2])
+    y = np.copysign(np.sqrt(max(0.0, 1 - r[0, 0] + r[1, 1] - r[2, 2])) / 2, r[0, 2] - r[2, 0])
+    z = np.copysign(np.sqrt(max(0.0, 1 - r[0, 0] - r[1, 1] + r[2, 2])) / 2, r[1, 0] - r[0, 1])
+    q = np.array([w, x, y, z])
+    return q / np.linalg.norm(q)
+
+
+def _matrix(q):
+    w, x, y, z = q / np.linalg.norm(q)
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def interpolate(a: Key, b: Key, t):
+    """Poses between two keys (linear angles and position, normalised quaternion blend)."""
+    t = np.asarray(t, float)
+    angles = a.angles + t[:, None] * (b.angles - a.angles)
+    qa, qb = _quat(a.wrist), _quat(b.wrist)
+    if np.dot(qa, qb) < 0:
+        qb = -qb
+    wrists = np.zeros((len(t), 4, 4))
+    for i, ti in enumerate(t):
+        wrists[i, :3, :3] = _matrix((1 - ti) * qa + ti * qb)
+    wrists[:, :3, 3] = a.wrist[:3, 3] + t[:, None] * (b.wrist[:3, 3] - a.wrist[:3, 3])
+    wrists[:, 3, 3] = 1.0
+    return angles, wrists
+
+
+def penetration(model, surface, angles, wrists, samples=5):
+    """Deepest skin penetration (metres, >= 0) of each pose (N,)."""
+    heads, tails, radii = capsules(model, angles)
+    t = np.linspace(0, 1, samples)
+    pts = heads[..., None, :] + (tails - heads)[..., None, :] * t[:, None]
+    world = transform_points(wrists[:, None, None], pts)
+    gap = surface.sdf(world).min(axis=-1) - radii
+    return np.maximum(0.0, -gap.min(axis=-1))
+
+
+def segment_clear(model, surface, a: Key, b: Key, margin=0.0):
+    angles, wrists = interpolate(a, b, np.linspace(0, 1, SAMPLES_PER_SEGMENT))
+    return penetration(model, surface, angles, wrists).max() <= max(0.0, PATH_CLEARANCE - margin) + 1e-12
+
+
+def reach_keys(model, surface, angles, open_angles, wrist, approach, standoff, frame_start, frame_end,
+               start_wrist=None):
+    """Keys of the reach and the closing, and the deepest penetration along them (metres)."""
+    start_wrist = np.eye(4) if start_wrist is None else start_wrist
+    n = len(angles)
+    span = frame_end - frame_start
+    frame = lambda fraction: frame_start + int(round(fraction * span))  # noqa: E731
+    back = -np.asarray(approach, float) * standoff
+    rest = Key(frame_start, np.zeros(n), start_wrist)
+    keys_tail = [
+        Key(frame(0.5), 0.5 * open_angles, _translated(wrist, back)),
+        Key(frame(2 / 3), open_angles, _translated(wrist, 0.5 * back)),
+        Key(frame(0.85), open_angles, wrist),
+        Key(frame_end, angles, wrist),
+    ]
+    keys = [rest] + keys_tail
+    if not segment_clear(model, surface, rest, keys_tail[0], margin=1e-3):
+        via = _via(model, surface, rest, keys_tail[0], frame(0.25))
+        if via is not None:
+            keys = [rest, via] + keys_tail
+    # Frames must be distinct and increasing for the keys to mean anything.
+    frames = [k.frame for k in keys]
+    if len(set(frames)) != len(frames):
+        raise ValueError(f"frame range {frame_start}-{frame_end} is too short for the {len(keys)} keys of a reach")
+    worst = 0.0
+    for a, b in zip(keys, keys[1:]):
+        ang, wr = interpolate(a, b, np.linspace(0, 1, max(2, b.frame - a.frame + 1)))
+        worst = max(worst, float(penetration(model, surface, ang, wr).max()))
+    return keys, worst
+
+
+def _via(model, surface, rest, standoff_key, frame):
+    """A pose beside the object that both halves of the transport can reach without touching it."""
+    com, size = surface.centre_of_mass, surface.torque_scale
+    start, end = rest.wrist[:3, 3], standoff_key.wrist[:3, 3]
+    reach = max(np.linalg.norm(start - com), np.linalg.norm(end - com), size + 0.12)
+    mid = 0.5 * (rest.angles + standoff_key.angles)
+    directions = [start + end - 2 * com] + [s * e for e in np.eye(3) for s in (1, -1)]
+    for d in directions:
+        norm = np.linalg.norm(d)
+        if norm < 1e-9:
+            continue
+        w = standoff_key.wrist.copy()
+        w[:3, 3] = com + d / norm * reach
+        via = Key(frame, mid, w)
+        if segment_clear(model, surface, rest, via, 1e-3) and segment_clear(model, surface, via, standoff_key, 1e-3):
+            return via
+    return None

@@ -1,0 +1,378 @@
+"""Triangle meshes as a Surface: exact closest points and signed distances.
+
+Candidates come from a k-d tree over index points on the triangles, and every candidate gets
+an exact point-triangle distance. Every point of a triangle lies within R of one of that
+triangle's index points, so a triangle whose nearest index point is D away can be no closer
+than D - R. After the k nearest index points, the queries whose k-th distance still leaves
+room for a closer triangle search a ball of radius best + R: the answer is exact.
+
+Inside/outside comes from the angle-weighted pseudo-normal of the closest feature (face,
+edge or vertex; Bærentzen & Aanæs 2005): for a closed, consistently wound mesh the sign of
+(p - closest) . pseudo-normal is the sign of the signed distance.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .surface import Surface, _normalize
+
+# Where on its triangle a closest point lies; indexes the per-triangle pseudo-normal table.
+_FACE, _EDGE_AB, _EDGE_BC, _EDGE_CA, _VERTEX_A, _VERTEX_B, _VERTEX_C = range(7)
+
+# Queries run in blocks of points, ball searches in chunks of (point, triangle) pairs, so the
+# temporaries stay small enough for the cache and a huge batch never exhausts memory.
+_POINT_BLOCK = 2048
+_PAIR_CHUNK = 1 << 16
+
+
+def _validated(vertices, triangles):
+    vertices = np.asarray(vertices, dtype=float)
+    if vertices.ndim != 2 or vertices.shape[1] != 3:
+        raise ValueError(f"vertices must have shape (V, 3), got {vertices.shape}")
+    triangles = np.asarray(triangles)
+    if triangles.size == 0:
+        raise ValueError("the mesh has no triangles")
+    if triangles.ndim != 2 or triangles.shape[1] != 3:
+        raise ValueError(f"triangles must have shape (F, 3), got {triangles.shape}")
+    if not np.issubdtype(triangles.dtype, np.integer):
+        raise ValueError(f"triangle indices must be integers, got dtype {triangles.dtype}")
+    bad = np.flatnonzero(~np.isfinite(vertices).all(axis=1))
+    if bad.size:
+        raise ValueError(f"{bad.size} vertices have non-finite coordinates (first: vertex {bad[0]})")
+    low, high = int(triangles.min()), int(triangles.max())
+    if low < 0 or high >= len(vertices):
+        raise ValueError(f"triangle indices must lie in [0, {len(vertices)}), got {low}..{high}")
+    return vertices, triangles.astype(np.intp)
+
+
+class _BoxTree:
+    """A hierarchy of oriented boxes over the triangles, split at the median along the widest axis.
+
+    Each box follows the principal axes of its triangles' corners, so a patch of surface gets a
+    thin box and the distance to the box is nearly the distance to the patch: looking for
+    triangles nearer than a known distance opens only the few boxes around the closest point,
+    however far the query is from the surface or however big its triangles are.
+    """
+
+    def __init__(self, corners, leaf_size=8):
+        n = len(corners)
+        # Leaves then hold between leaf_size / 2 and leaf_size triangles.
+        self.depth = max(0, int(np.ceil(np.log2(n / leaf_size))))
+        centroids = corners.mean(axis=1)
+        order = np.arange(n)
+        for level in range(self.depth):
+            starts, node = self._ranges(level, n)
+            sorted_centroids = centroids[order]
+            spread = np.maximum.reduceat(sorted_centroids, starts) - np.minimum.reduceat(sorted_centroids, starts)
+            key = sorted_centroids[np.arange(n), np.argmax(spread, axis=1)[node]]
+            order = order[np.lexsort((key, node))]
+        origin = centroids.mean(axis=0)
+        points = (corners[order] - origin).reshape(-1, 3)
+        boxes = []
+        for level in range(self.depth + 1):
+            starts, node = self._ranges(level, n)
+            starts, node = 3 * starts, np.repeat(node, 3)
+            mean = np.add.reduceat(points, starts) / np.diff(np.r_[starts, len(points)])[:, None]
+            centred = points - mean[node]
+            # Any orthonormal axes give a valid box; principal ones give a thin one.
+            _, axes = np.linalg.eigh(np.add.reduceat(centred[:, :, None] * centred[:, None, :], starts))
+            local = np.einsum("pi,pij->pj", centred, axes[node])
+            low, high = np.minimum.reduceat(local, starts), np.maximum.reduceat(local, starts)
+            centre = origin + mean + np.einsum("nij,nj->ni", axes, (low + high) / 2)
+            boxes.append(np.concatenate([centre[:, None], axes.transpose(0, 2, 1), ((high - low) / 2)[:, None]], axis=1))
+        # Heap order: the box at index i has children 2i + 1 and 2i + 2.
+        self._boxes = np.concatenate(boxes)
+        starts, _ = self._ranges(self.depth, n)
+        sizes = np.diff(np.r_[starts, n])
+        # Short leaves repeat their last triangle, harmless for a minimum, so leaves form one table.
+        self._leaf_triangles = order[starts[:, None] + np.minimum(np.arange(sizes.max()), sizes[:, None] - 1)]
+        self._first_leaf = 2 ** self.depth - 1
+
+    @staticmethod
+    def _ranges(level, n):
+        """Where each node of `level` starts in the sorted triangles, and the node of each triangle."""
+        count = 2 ** level
+        starts = np.arange(count) * n // count
+        return starts, np.repeat(np.arange(count), np.diff(np.r_[starts, n]))
+
+    def _box_squared_distances(self, points, node):
+        box = self._boxes[node]
+        local = np.einsum("...ki,...i->...k", box[..., 1:4, :], points - box[..., 0, :])
+        excess = np.maximum(np.abs(local) - box[..., 4, :], 0.0)
+        return np.einsum("...k,...k->...", excess, excess)
+
+    def nearest(self, points, squared_distances):
+        """The nearest triangle to each of `points`: first down the nearest-looking boxes for a
+        bound, then through every box nearer than it."""
+        node = np.zeros(len(points), np.intp)
+        rows = np.arange(len(points))
+        for _ in range(self.depth):
+            children = 2 * node[:, None] + np.array([1, 2])
+            node = children[rows, np.argmin(self._box_squared_distances(points[:, None, :], children), axis=1)]
+        triangles = self._leaf_triangles[node - self._first_leaf]
+        squared = squared_distances(points[:, None, :], triangles)
+        pick = np.argmin(squared, axis=1)
+        best_squared, best_triangle = squared[rows, pick], triangles[rows, pick]
+        self.improve(points, best_squared, best_triangle, squared_distances)
+        return best_triangle
+
+    def improve(self, points, best_squared, best_triangle, squared_distances):
+        """Replaces best_triangle where a triangle is nearer than best_squared (both updated in place).
+
+        Breadth-first over the levels, in chunks of bounded size that finish depth-first, so
+        a chunk's results tighten the bound for the chunks still waiting.
+        """
+        pending = [(np.arange(len(points)), np.zeros(len(points), np.intp), 0)]
+        while pending:
+            owner, node, level = pending.pop()
+            while level < self.depth and len(owner):
+                if len(owner) > _PAIR_CHUNK:
+                    pending.append((owner[_PAIR_CHUNK:], node[_PAIR_CHUNK:], level))
+                    owner, node = owner[:_PAIR_CHUNK], node[:_PAIR_CHUNK]
+                owner = np.repeat(owner, 2)
+                node = (2 * node[:, None] + np.array([1, 2])).ravel()
+                nearer = self._box_squared_distances(points[owner], node) < best_squared[owner]
+                owner, node, level = owner[nearer], node[nearer], level + 1
+            if not len(owner):
+                continue
+            triangles = self._leaf_triangles[node - self._first_leaf]
+            squared = squared_distances(points[owner][:, None, :], triangles)
+            pick = np.argmin(squared, axis=1)
+            rows = np.arange(len(owner))
+            squared, triangles = squared[rows, pick], triangles[rows, pick]
+            # Owners stay sorted through repeat and compaction, so each one's leaves are contiguous.
+            starts = np.flatnonzero(np.r_[True, owner[1:] != owner[:-1]])
+            smallest = np.minimum.reduceat(squared, starts)
+            group = np.cumsum(np.r_[True, owner[1:] != owner[:-1]]) - 1
+            at_smallest = np.flatnonzero(squared == smallest[group])
+            first = at_smallest[np.r_[True, group[at_smallest][1:] != group[at_smallest][:-1]]]
+            who = owner[starts]
+            better = smallest < best_squared[who]
+            best_squared[who[better]] = smallest[better]
+            best_triangle[who[better]] = triangles[first[better]]
+
+
+class MeshSurface(Surface):
+    """A triangle mesh in world coordinates, meant to be closed and consistently wound.
+
+    `closed` (every edge shared by exactly two triangles), `holes` (boundary edges) and
+    `warnings` report what was found. Vertices at identical positions are merged first, so a
+    mesh split along seams still counts as closed. Open or non-manifold meshes still answer
+    every query by the same pseudo-normal rule, but their inside/outside is only meaningful
+    away from the holes, and their `volume` is measured from the vertex mean.
+    """
+
+    kind = "MESH"
+
+    def __init__(self, vertices, triangles, neighbours=16):
+        from scipy.spatial import cKDTree
+
+        vertices, triangles = _validated(vertices, triangles)
+        self.warnings: list[str] = []
+        vertices, merged = np.unique(vertices, axis=0, return_inverse=True)
+        triangles = merged.reshape(-1)[triangles]
+
+        corners = vertices[triangles]
+        cross = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+        double_area = np.linalg.norm(cross, axis=1)
+        diagonal = float(np.linalg.norm(np.ptp(corners.reshape(-1, 3), axis=0)))
+        # Relative to the mesh size: below this a cross product is mostly rounding, its normal noise.
+        keep = double_area > 1e-14 * diagonal ** 2
+        if not keep.any():
+            raise ValueError("every triangle of the mesh has zero area")
+        if not keep.all():
+            self.warnings.append(f"dropped {np.count_nonzero(~keep)} zero-area triangles")
+            triangles, corners, cross, double_area = triangles[keep], corners[keep], cross[keep], double_area[keep]
+
+        used = vertices[np.unique(triangles)]
+        origin = used.mean(axis=0)
+        relative = corners - origin
+        tetra_volumes = np.einsum("ij,ij->i", relative[:, 0], np.cross(relative[:, 1], relative[:, 2])) / 6.0
+        self.volume = float(tetra_volumes.sum())
+        if self.volume < 0:
+            triangles, corners, relative = triangles[:, [0, 2, 1]], corners[:, [0, 2, 1]], relative[:, [0, 2, 1]]
+            cross, tetra_volumes, self.volume = -cross, -tetra_volumes, -self.volume
+            self.warnings.append("the triangles faced inward (negative volume): their winding was flipped")
+
+        self.vertices = vertices
+        self.triangles = triangles
+        self.face_normals = cross / double_area[:, None]
+        self.face_areas = double_area / 2.0
+        self.area = float(self.face_areas.sum())
+        edge_of_triangle = self._read_topology(len(vertices))
+        self._feature_normals = self._pseudo_normals(corners, edge_of_triangle)
+
+        if self.closed and self.volume > 1e-9 * diagonal ** 3:
+            # Each triangle closes a tetrahedron with the origin; their centroids weighted by volume.
+            self.centre_of_mass = origin + (tetra_volumes[:, None] * relative.sum(axis=1)).sum(axis=0) / (4 * self.volume)
+        else:
+            self.centre_of_mass = (self.face_areas[:, None] * corners.sum(axis=1)).sum(axis=0) / (3 * self.area)
+        self.torque_scale = float(np.linalg.norm(used - self.centre_of_mass, axis=1).max())
+        centred = used - origin
+        _, axes = np.linalg.eigh(centred.T @ centred)
+        self.extents = np.sort(np.ptp(centred @ axes, axis=0))[::-1]
+        self.bounds = (used.min(axis=0), used.max(axis=0))
+
+        a, ab, ac = corners[:, 0], corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]
+        self._frames = np.stack([a, ab, ac, self.face_normals], axis=1)
+        aa, abac, cc = np.einsum("ij,ij->i", ab, ab), np.einsum("ij,ij->i", ab, ac), np.einsum("ij,ij->i", ac, ac)
+        bc2 = aa + cc - 2 * abac
+        gram = double_area ** 2  # aa * cc - abac ** 2 without its cancellation on slivers
+        # Per-triangle constants, so a pair costs four dot products and no division.
+        self._coefficients = np.column_stack([aa, cc, bc2, abac, 1 / aa, 1 / cc, 1 / bc2,
+                                              cc / gram, abac / gram, aa / gram])
+
+        centroids = corners.mean(axis=1)
+        # A hair wider than measured so that rounding in the bound can never skip a triangle.
+        self._reach = float(np.linalg.norm(corners - centroids[:, None], axis=2).max()) * (1 + 1e-9) + 1e-12 * diagonal
+        self._tree = cKDTree(centroids)
+        self._neighbours = min(int(neighbours), len(centroids))
+        self._boxes = _BoxTree(corners)
+
+    def _read_topology(self, n_vertices):
+        """Sets closed and holes, warns about non-manifold edges and inconsistent winding, and
+        returns the undirected edge id of each triangle's edges AB, BC, CA."""
+        directed = self.triangles[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+        undirected = np.sort(directed, axis=1)
+        _, edge_id, uses = np.unique(undirected[:, 0] * n_vertices + undirected[:, 1],
+                                     return_inverse=True, return_counts=True)
+        edge_id = edge_id.reshape(-1)
+        self.holes = int(np.count_nonzero(uses == 1))
+        non_manifold = int(np.count_nonzero(uses > 2))
+        self.closed = self.holes == 0 and non_manifold == 0
+        if self.holes:
+            self.warnings.append(f"the mesh is open: {self.holes} boundary edges")
+        if non_manifold:
+            self.warnings.append(f"{non_manifold} edges are shared by more than two triangles")
+        shared_by_two = uses[edge_id] == 2
+        keys = directed[shared_by_two, 0] * n_vertices + directed[shared_by_two, 1]
+        same_way = len(keys) - len(np.unique(keys))
+        if same_way:
+            self.warnings.append(f"{same_way} edges run the same way in both of their triangles: the winding is "
+                                 "inconsistent, so inside and outside are unreliable near them")
+        return edge_id.reshape(-1, 3)
+
+    def _pseudo_normals(self, corners, edge_of_triangle):
+        """(F, 7, 3): per triangle the normals of its face, edges AB, BC, CA and vertices A, B, C."""
+        face = self.face_normals
+        edge_sums = np.column_stack([np.bincount(edge_of_triangle.ravel(), np.repeat(face[:, i], 3))
+                                     for i in range(3)])
+        edge = _normalize(edge_sums[edge_of_triangle])
+        to_next = corners[:, [1, 2, 0]] - corners
+        to_previous = corners[:, [2, 0, 1]] - corners
+        angle = np.arctan2(np.linalg.norm(np.cross(to_next, to_previous), axis=2),
+                           np.einsum("fki,fki->fk", to_next, to_previous))
+        weighted = angle[..., None] * face[:, None, :]
+        vertex_sums = np.column_stack([np.bincount(self.triangles.ravel(), weighted[..., i].ravel(), len(self.vertices))
+                                       for i in range(3)])
+        vertex = _normalize(vertex_sums[self.triangles])
+        return np.concatenate([face[:, None, :], edge, vertex], axis=1)
+
+    def _squared_distances(self, points, triangle):
+        """Squared distances from `points` to triangles `triangle` (broadcast together).
+
+        Inside the face's prism the distance to its plane, else the nearest of the three edge
+        segments, all from dot products with the point. These pick the nearest triangle; its
+        closest point is then recomputed without their cancellation.
+        """
+        frame = self._frames[triangle]
+        ap = points - frame[..., 0, :]
+        d1 = np.einsum("...i,...i->...", frame[..., 1, :], ap)
+        d2 = np.einsum("...i,...i->...", frame[..., 2, :], ap)
+        height = np.einsum("...i,...i->...", frame[..., 3, :], ap)
+        ap2 = np.einsum("...i,...i->...", ap, ap)
+        k = self._coefficients[triangle]
+        aa, cc, bc2, abac, inv_aa, inv_cc, inv_bc2, v_d1, vw_d, w_d2 = (k[..., i] for i in range(10))
+        v = v_d1 * d1 - vw_d * d2
+        w = w_d2 * d2 - vw_d * d1
+        in_prism = (v >= 0) & (w >= 0) & (v + w <= 1)
+        t = np.clip(d1 * inv_aa, 0, 1)
+        nearest_edge = ap2 - t * (2 * d1 - t * aa)
+        t = np.clip(d2 * inv_cc, 0, 1)
+        np.minimum(nearest_edge, ap2 - t * (2 * d2 - t * cc), out=nearest_edge)
+        along_bc = d2 - d1 - abac + aa  # (p - b) . (c - b)
+        t = np.clip(along_bc * inv_bc2, 0, 1)
+        np.minimum(nearest_edge, ap2 - 2 * d1 + aa - t * (2 * along_bc - t * bc2), out=nearest_edge)
+        return np.where(in_prism, height * height, nearest_edge)
+
+    def _closest_features(self, points, triangle):
+        """Closest points of `points` (n, 3) on triangles `triangle` (n,) and the features they lie on.
+
+        Ericson's region test (Real-Time Collision Detection 5.1.5), its regions assigned in
+        reverse so that, as with his early returns, the first matching test wins.
+        """
+        frame = self._frames[triangle]
+        a, ab, ac = frame[:, 0], frame[:, 1], frame[:, 2]
+        ap = points - a
+        d1, d2 = np.einsum("ij,ij->i", ab, ap), np.einsum("ij,ij->i", ac, ap)
+        k = self._coefficients[triangle]
+        aa, cc, abac, inv_aa, inv_cc, inv_bc2 = k[:, 0], k[:, 1], k[:, 3], k[:, 4], k[:, 5], k[:, 6]
+        d3, d4, d5, d6 = d1 - aa, d2 - abac, d1 - abac, d2 - cc
+        va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2
+        along_bc = (d4 - d3) * inv_bc2
+        regions = (
+            ((va <= 0) & (d4 >= d3) & (d5 >= d6), 1 - along_bc, along_bc, _EDGE_BC),
+            ((vb <= 0) & (d2 >= 0) & (d6 <= 0), 0.0, d2 * inv_cc, _EDGE_CA),
+            ((d6 >= 0) & (d5 <= d6), 0.0, 1.0, _VERTEX_C),
+            ((vc <= 0) & (d1 >= 0) & (d3 <= 0), d1 * inv_aa, 0.0, _EDGE_AB),
+            ((d3 >= 0) & (d4 <= d3), 1.0, 0.0, _VERTEX_B),
+            ((d1 <= 0) & (d2 <= 0), 0.0, 0.0, _VERTEX_A),
+        )
+        v, w = k[:, 7] * d1 - k[:, 8] * d2, k[:, 9] * d2 - k[:, 8] * d1
+        feature = np.full(len(triangle), _FACE)
+        for region, region_v, region_w, region_feature in regions:
+            v = np.where(region, region_v, v)
+            w = np.where(region, region_w, w)
+            feature[region] = region_feature
+        return a + v[:, None] * ab + w[:, None] * ac, feature
+
+    def _nearest_triangles(self, points):
+        return self._boxes.nearest(points, self._squared_distances)
+
+    def _nearest_triangles_kd(self, points):
+        """The exactly nearest triangle to each of `points` (n, 3)."""
+        centroid_distance, triangle = self._tree.query(points, k=self._neighbours, workers=-1)
+        centroid_distance, triangle = centroid_distance.reshape(len(points), -1), triangle.reshape(len(points), -1)
+        squared = self._squared_distances(points[:, None, :], triangle)
+        pick = np.argmin(squared, axis=1)
+        rows = np.arange(len(points))
+        best_squared, best_triangle = squared[rows, pick], triangle[rows, pick]
+        # Beyond the k-th centroid a triangle can be no closer than that distance minus the largest
+        # centroid-to-corner distance; where that leaves room, the box tree settles it.
+        unsure = np.flatnonzero(centroid_distance[:, -1] - self._reach < np.sqrt(best_squared))
+        if unsure.size and self._neighbours < len(self.triangles):
+            unsure_squared, unsure_triangle = best_squared[unsure], best_triangle[unsure]
+            self._boxes.improve(points[unsure], unsure_squared, unsure_triangle, self._squared_distances)
+            best_triangle[unsure] = unsure_triangle
+        return best_triangle
+
+    def closest(self, points):
+        """Exact closest points on the triangles and the pseudo-normals of the features they lie on."""
+        points = np.asarray(points, dtype=float)
+        flat = points.reshape(-1, 3)
+        closest = np.full(flat.shape, np.nan)
+        normals = np.full(flat.shape, np.nan)
+        # Non-finite queries (say, the NaN of a missed exit_point) answer NaN instead of breaking the batch.
+        finite = np.flatnonzero(np.isfinite(flat).all(axis=1))
+        for start in range(0, len(finite), _POINT_BLOCK):
+            block = finite[start:start + _POINT_BLOCK]
+            triangle = self._nearest_triangles(flat[block])
+            closest[block], feature = self._closest_features(flat[block], triangle)
+            normals[block] = self._feature_normals[triangle, feature]
+        return closest.reshape(points.shape), normals.reshape(points.shape)
+
+    def sdf(self, points):
+        points = np.asarray(points, dtype=float)
+        closest, normals = self.closest(points)
+        offset = points - closest
+        distance = np.linalg.norm(offset, axis=-1)
+        return np.where(np.einsum("...i,...i->...", offset, normals) < 0, -distance, distance)
+
+    def sample(self, n, rng):
+        triangle = rng.choice(len(self.triangles), size=n, p=self.face_areas / self.area)
+        # sqrt makes the barycentric coordinates uniform over the triangle's area.
+        root = np.sqrt(rng.random(n))
+        along = rng.random(n)
+        v, w = root * (1 - along), root * along
+        frame = self._frames[triangle]
+        return frame[:, 0] + v[:, None] * frame[:, 1] + w[:, None] * frame[:, 2], self.face_normals[triangle]
