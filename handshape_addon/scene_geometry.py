@@ -32,7 +32,9 @@ def check_target(target):
     if target is None:
         raise TargetError("No target: add one with Add Object or pick a mesh and click Use Selected")
     if target.type != "MESH":
-        raise TargetError(f"Target '{target.name}' is a {target.type.lower()}, not a mesh: pick a mesh object")
+        kind = target.type.lower()
+        raise TargetError(f"Target '{target.name}' is {'an' if kind[0] in 'aeiou' else 'a'} {kind}, not a mesh: "
+                          "pick a mesh object")
     if target.library is not None or (target.data is not None and target.data.library is not None):
         raise TargetError(f"Target '{target.name}' is linked from a library: make it local first "
                           "(Object > Relations > Make Local)")

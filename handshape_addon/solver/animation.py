@@ -1,8 +1,8 @@
 """The reach-to-grasp as keyframes (SPEC section 5), planned and checked bpy-free.
 
 From the initial pose (joints at 0, the wrist where it stands) the wrist travels to a
-stand-off behind the grasp, the fingers opening on the way to a peak aperture wider than
-the object about two thirds of the way; the wrist then moves straight along the approach
+stand-off behind the grasp while the digits take the grasp's shape; they open to a peak
+aperture wider than the object about two thirds of the way; the wrist then moves straight along the approach
 direction into place and the digits close onto their contacts. When the straight transport
 would cut through the object, a via pose takes the hand around it.
 """
@@ -90,7 +90,9 @@ def reach_keys(model, surface, angles, open_angles, wrist, approach, standoff, f
     back = -np.asarray(approach, float) * standoff
     rest = Key(frame_start, np.zeros(n), start_wrist)
     keys_tail = [
-        Key(frame(0.5), 0.5 * open_angles, _translated(wrist, back)),
+        # At the stand-off the hand already has the grasp's shape; it then opens to the
+        # peak aperture and closes again onto the object (reach-to-grasp, Jeannerod).
+        Key(frame(0.5), angles, _translated(wrist, back)),
         Key(frame(2 / 3), open_angles, _translated(wrist, 0.5 * back)),
         Key(frame(0.85), open_angles, wrist),
         Key(frame_end, angles, wrist),

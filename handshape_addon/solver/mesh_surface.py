@@ -1,10 +1,12 @@
 """Triangle meshes as a Surface: exact closest points and signed distances.
 
-Candidates come from a k-d tree over index points on the triangles, and every candidate gets
-an exact point-triangle distance. Every point of a triangle lies within R of one of that
-triangle's index points, so a triangle whose nearest index point is D away can be no closer
-than D - R. After the k nearest index points, the queries whose k-th distance still leaves
-room for a closer triangle search a ball of radius best + R: the answer is exact.
+The nearest triangle to a query is exact, never approximate. A k-d tree over the triangle
+centroids gives k candidates, each measured exactly. A triangle whose centroid is D away can
+be no closer than D - R (R: the largest centroid-to-corner distance), so beyond the k-th
+centroid nothing can beat the best candidate once D_k - R reaches it. Queries where it does
+not (far from the surface, or deep inside, where many triangles are almost equally near)
+descend a hierarchy of oriented boxes instead, opening only the boxes nearer than the best
+candidate: thin boxes hug the surface, so they open few.
 
 Inside/outside comes from the angle-weighted pseudo-normal of the closest feature (face,
 edge or vertex; Bærentzen & Aanæs 2005): for a closed, consistently wound mesh the sign of
@@ -19,10 +21,10 @@ from .surface import Surface, _normalize
 # Where on its triangle a closest point lies; indexes the per-triangle pseudo-normal table.
 _FACE, _EDGE_AB, _EDGE_BC, _EDGE_CA, _VERTEX_A, _VERTEX_B, _VERTEX_C = range(7)
 
-# Queries run in blocks of points, ball searches in chunks of (point, triangle) pairs, so the
+# Queries run in blocks of points and box searches in chunks of (point, box) pairs, so the
 # temporaries stay small enough for the cache and a huge batch never exhausts memory.
 _POINT_BLOCK = 2048
-_PAIR_CHUNK = 1 << 16
+_PAIR_CHUNK = 1 << 15
 
 
 def _validated(vertices, triangles):
@@ -45,18 +47,25 @@ def _validated(vertices, triangles):
     return vertices, triangles.astype(np.intp)
 
 
-class _BoxTree:
-    """A hierarchy of oriented boxes over the triangles, split at the median along the widest axis.
+def _first_of_each_group(values, group_starts):
+    """Index of the first smallest value in each run of `values` starting at `group_starts`."""
+    group = np.zeros(len(values), np.intp)
+    group[group_starts[1:]] = 1
+    group = np.cumsum(group)
+    at_smallest = np.flatnonzero(values == np.minimum.reduceat(values, group_starts)[group])
+    return at_smallest[np.r_[True, group[at_smallest][1:] != group[at_smallest][:-1]]]
 
-    Each box follows the principal axes of its triangles' corners, so a patch of surface gets a
-    thin box and the distance to the box is nearly the distance to the patch: looking for
-    triangles nearer than a known distance opens only the few boxes around the closest point,
-    however far the query is from the surface or however big its triangles are.
+
+class _BoxTree:
+    """A hierarchy of oriented boxes over the triangles, split at the median of the widest axis.
+
+    Each box follows the principal axes of its triangles' corners, so a patch of surface gets
+    a thin box and the distance to the box is nearly the distance to the patch.
     """
 
     def __init__(self, corners, leaf_size=8):
         n = len(corners)
-        # Leaves then hold between leaf_size / 2 and leaf_size triangles.
+        # Leaves then hold more than leaf_size / 2 and at most leaf_size triangles.
         self.depth = max(0, int(np.ceil(np.log2(n / leaf_size))))
         centroids = corners.mean(axis=1)
         order = np.arange(n)
@@ -74,14 +83,14 @@ class _BoxTree:
             starts, node = 3 * starts, np.repeat(node, 3)
             mean = np.add.reduceat(points, starts) / np.diff(np.r_[starts, len(points)])[:, None]
             centred = points - mean[node]
-            # Any orthonormal axes give a valid box; principal ones give a thin one.
+            # Any orthonormal axes give a valid box; the principal ones give a thin one.
             _, axes = np.linalg.eigh(np.add.reduceat(centred[:, :, None] * centred[:, None, :], starts))
             local = np.einsum("pi,pij->pj", centred, axes[node])
             low, high = np.minimum.reduceat(local, starts), np.maximum.reduceat(local, starts)
             centre = origin + mean + np.einsum("nij,nj->ni", axes, (low + high) / 2)
-            boxes.append(np.concatenate([centre[:, None], axes.transpose(0, 2, 1), ((high - low) / 2)[:, None]], axis=1))
-        # Heap order: the box at index i has children 2i + 1 and 2i + 2.
-        self._boxes = np.concatenate(boxes)
+            boxes.append(np.column_stack([centre, axes.transpose(0, 2, 1).reshape(-1, 9), (high - low) / 2]))
+        # Heap order (the box at i has children 2i + 1 and 2i + 2), one row per quantity.
+        self._boxes = np.ascontiguousarray(np.concatenate(boxes).T)
         starts, _ = self._ranges(self.depth, n)
         sizes = np.diff(np.r_[starts, n])
         # Short leaves repeat their last triangle, harmless for a minimum, so leaves form one table.
@@ -90,39 +99,26 @@ class _BoxTree:
 
     @staticmethod
     def _ranges(level, n):
-        """Where each node of `level` starts in the sorted triangles, and the node of each triangle."""
+        """Where each node of `level` starts among the sorted triangles, and each triangle's node."""
         count = 2 ** level
         starts = np.arange(count) * n // count
         return starts, np.repeat(np.arange(count), np.diff(np.r_[starts, n]))
 
     def _box_squared_distances(self, points, node):
-        box = self._boxes[node]
-        local = np.einsum("...ki,...i->...k", box[..., 1:4, :], points - box[..., 0, :])
-        excess = np.maximum(np.abs(local) - box[..., 4, :], 0.0)
-        return np.einsum("...k,...k->...", excess, excess)
-
-    def nearest(self, points, squared_distances):
-        """The nearest triangle to each of `points`: first down the nearest-looking boxes for a
-        bound, then through every box nearer than it."""
-        node = np.zeros(len(points), np.intp)
-        rows = np.arange(len(points))
-        for _ in range(self.depth):
-            children = 2 * node[:, None] + np.array([1, 2])
-            node = children[rows, np.argmin(self._box_squared_distances(points[:, None, :], children), axis=1)]
-        triangles = self._leaf_triangles[node - self._first_leaf]
-        squared = squared_distances(points[:, None, :], triangles)
-        pick = np.argmin(squared, axis=1)
-        best_squared, best_triangle = squared[rows, pick], triangles[rows, pick]
-        self.improve(points, best_squared, best_triangle, squared_distances)
-        return best_triangle
+        box = np.take(self._boxes, node, axis=1)
+        offset = points - box[0:3]
+        excess = np.abs(np.stack([np.einsum("ij,ij->j", box[3 + 3 * k:6 + 3 * k], offset) for k in range(3)]))
+        excess -= box[12:15]
+        np.maximum(excess, 0.0, out=excess)
+        return np.einsum("ij,ij->j", excess, excess)
 
     def improve(self, points, best_squared, best_triangle, squared_distances):
-        """Replaces best_triangle where a triangle is nearer than best_squared (both updated in place).
+        """Where a triangle is nearer to points[:, i] than best_squared[i], takes it (in place).
 
-        Breadth-first over the levels, in chunks of bounded size that finish depth-first, so
-        a chunk's results tighten the bound for the chunks still waiting.
+        Level by level over (point, box) pairs, in chunks that each finish down to the leaves
+        before the next starts, so a finished chunk tightens the bound for those waiting.
         """
-        pending = [(np.arange(len(points)), np.zeros(len(points), np.intp), 0)]
+        pending = [(np.arange(points.shape[1]), np.zeros(points.shape[1], np.intp), 0)]
         while pending:
             owner, node, level = pending.pop()
             while level < self.depth and len(owner):
@@ -131,25 +127,20 @@ class _BoxTree:
                     owner, node = owner[:_PAIR_CHUNK], node[:_PAIR_CHUNK]
                 owner = np.repeat(owner, 2)
                 node = (2 * node[:, None] + np.array([1, 2])).ravel()
-                nearer = self._box_squared_distances(points[owner], node) < best_squared[owner]
+                nearer = self._box_squared_distances(np.take(points, owner, axis=1), node) < best_squared[owner]
                 owner, node, level = owner[nearer], node[nearer], level + 1
             if not len(owner):
                 continue
             triangles = self._leaf_triangles[node - self._first_leaf]
-            squared = squared_distances(points[owner][:, None, :], triangles)
-            pick = np.argmin(squared, axis=1)
-            rows = np.arange(len(owner))
-            squared, triangles = squared[rows, pick], triangles[rows, pick]
+            squared = squared_distances(np.take(points, np.repeat(owner, triangles.shape[1]), axis=1),
+                                        triangles.ravel())
             # Owners stay sorted through repeat and compaction, so each one's leaves are contiguous.
-            starts = np.flatnonzero(np.r_[True, owner[1:] != owner[:-1]])
-            smallest = np.minimum.reduceat(squared, starts)
-            group = np.cumsum(np.r_[True, owner[1:] != owner[:-1]]) - 1
-            at_smallest = np.flatnonzero(squared == smallest[group])
-            first = at_smallest[np.r_[True, group[at_smallest][1:] != group[at_smallest][:-1]]]
-            who = owner[starts]
-            better = smallest < best_squared[who]
-            best_squared[who[better]] = smallest[better]
-            best_triangle[who[better]] = triangles[first[better]]
+            starts = np.flatnonzero(np.r_[True, owner[1:] != owner[:-1]]) * triangles.shape[1]
+            first = _first_of_each_group(squared, starts)
+            who = owner[starts // triangles.shape[1]]
+            better = squared[first] < best_squared[who]
+            best_squared[who[better]] = squared[first[better]]
+            best_triangle[who[better]] = triangles.ravel()[first[better]]
 
 
 class MeshSurface(Surface):
@@ -200,7 +191,7 @@ class MeshSurface(Surface):
         self.face_areas = double_area / 2.0
         self.area = float(self.face_areas.sum())
         edge_of_triangle = self._read_topology(len(vertices))
-        self._feature_normals = self._pseudo_normals(corners, edge_of_triangle)
+        self._feature_normals = self._pseudo_normals(corners, edge_of_triangle).reshape(-1, 3)
 
         if self.closed and self.volume > 1e-9 * diagonal ** 3:
             # Each triangle closes a tetrahedron with the origin; their centroids weighted by volume.
@@ -214,13 +205,14 @@ class MeshSurface(Surface):
         self.bounds = (used.min(axis=0), used.max(axis=0))
 
         a, ab, ac = corners[:, 0], corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]
-        self._frames = np.stack([a, ab, ac, self.face_normals], axis=1)
         aa, abac, cc = np.einsum("ij,ij->i", ab, ab), np.einsum("ij,ij->i", ab, ac), np.einsum("ij,ij->i", ac, ac)
         bc2 = aa + cc - 2 * abac
         gram = double_area ** 2  # aa * cc - abac ** 2 without its cancellation on slivers
-        # Per-triangle constants, so a pair costs four dot products and no division.
-        self._coefficients = np.column_stack([aa, cc, bc2, abac, 1 / aa, 1 / cc, 1 / bc2,
-                                              cc / gram, abac / gram, aa / gram])
+        # One row per quantity (gathers then read contiguous rows); the per-triangle constants
+        # leave four dot products and no division per (point, triangle) pair.
+        self._triangle_rows = np.ascontiguousarray(np.column_stack(
+            [a, ab, ac, self.face_normals, aa, cc, bc2, abac, 1 / aa, 1 / cc, 1 / bc2,
+             cc / gram, abac / gram, aa / gram]).T)
 
         centroids = corners.mean(axis=1)
         # A hair wider than measured so that rounding in the bound can never skip a triangle.
@@ -269,20 +261,19 @@ class MeshSurface(Surface):
         return np.concatenate([face[:, None, :], edge, vertex], axis=1)
 
     def _squared_distances(self, points, triangle):
-        """Squared distances from `points` to triangles `triangle` (broadcast together).
+        """Squared distances from points[:, i] (3, N) to triangle[i] (N,).
 
         Inside the face's prism the distance to its plane, else the nearest of the three edge
-        segments, all from dot products with the point. These pick the nearest triangle; its
+        segments, all from dot products with the point. They pick the nearest triangle; its
         closest point is then recomputed without their cancellation.
         """
-        frame = self._frames[triangle]
-        ap = points - frame[..., 0, :]
-        d1 = np.einsum("...i,...i->...", frame[..., 1, :], ap)
-        d2 = np.einsum("...i,...i->...", frame[..., 2, :], ap)
-        height = np.einsum("...i,...i->...", frame[..., 3, :], ap)
-        ap2 = np.einsum("...i,...i->...", ap, ap)
-        k = self._coefficients[triangle]
-        aa, cc, bc2, abac, inv_aa, inv_cc, inv_bc2, v_d1, vw_d, w_d2 = (k[..., i] for i in range(10))
+        rows = np.take(self._triangle_rows, triangle, axis=1)
+        ap = points - rows[0:3]
+        d1 = np.einsum("ij,ij->j", rows[3:6], ap)
+        d2 = np.einsum("ij,ij->j", rows[6:9], ap)
+        height = np.einsum("ij,ij->j", rows[9:12], ap)
+        ap2 = np.einsum("ij,ij->j", ap, ap)
+        aa, cc, bc2, abac, inv_aa, inv_cc, inv_bc2, v_d1, vw_d, w_d2 = rows[12:]
         v = v_d1 * d1 - vw_d * d2
         w = w_d2 * d2 - vw_d * d1
         in_prism = (v >= 0) & (w >= 0) & (v + w <= 1)
@@ -296,17 +287,16 @@ class MeshSurface(Surface):
         return np.where(in_prism, height * height, nearest_edge)
 
     def _closest_features(self, points, triangle):
-        """Closest points of `points` (n, 3) on triangles `triangle` (n,) and the features they lie on.
+        """Closest points of points (n, 3) on triangle (n,) and the features they lie on.
 
         Ericson's region test (Real-Time Collision Detection 5.1.5), its regions assigned in
         reverse so that, as with his early returns, the first matching test wins.
         """
-        frame = self._frames[triangle]
-        a, ab, ac = frame[:, 0], frame[:, 1], frame[:, 2]
-        ap = points - a
-        d1, d2 = np.einsum("ij,ij->i", ab, ap), np.einsum("ij,ij->i", ac, ap)
-        k = self._coefficients[triangle]
-        aa, cc, abac, inv_aa, inv_cc, inv_bc2 = k[:, 0], k[:, 1], k[:, 3], k[:, 4], k[:, 5], k[:, 6]
+        rows = np.take(self._triangle_rows, triangle, axis=1)
+        a, ab, ac = rows[0:3], rows[3:6], rows[6:9]
+        ap = points.T - a
+        d1, d2 = np.einsum("ij,ij->j", ab, ap), np.einsum("ij,ij->j", ac, ap)
+        aa, cc, _, abac, inv_aa, inv_cc, inv_bc2, v_d1, vw_d, w_d2 = rows[12:]
         d3, d4, d5, d6 = d1 - aa, d2 - abac, d1 - abac, d2 - cc
         va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2
         along_bc = (d4 - d3) * inv_bc2
@@ -318,31 +308,30 @@ class MeshSurface(Surface):
             ((d3 >= 0) & (d4 <= d3), 1.0, 0.0, _VERTEX_B),
             ((d1 <= 0) & (d2 <= 0), 0.0, 0.0, _VERTEX_A),
         )
-        v, w = k[:, 7] * d1 - k[:, 8] * d2, k[:, 9] * d2 - k[:, 8] * d1
+        v, w = v_d1 * d1 - vw_d * d2, w_d2 * d2 - vw_d * d1
         feature = np.full(len(triangle), _FACE)
         for region, region_v, region_w, region_feature in regions:
             v = np.where(region, region_v, v)
             w = np.where(region, region_w, w)
             feature[region] = region_feature
-        return a + v[:, None] * ab + w[:, None] * ac, feature
+        return (a + v * ab + w * ac).T, feature
 
     def _nearest_triangles(self, points):
-        return self._boxes.nearest(points, self._squared_distances)
-
-    def _nearest_triangles_kd(self, points):
-        """The exactly nearest triangle to each of `points` (n, 3)."""
+        """The exactly nearest triangle to each of points (n, 3)."""
         centroid_distance, triangle = self._tree.query(points, k=self._neighbours, workers=-1)
         centroid_distance, triangle = centroid_distance.reshape(len(points), -1), triangle.reshape(len(points), -1)
-        squared = self._squared_distances(points[:, None, :], triangle)
-        pick = np.argmin(squared, axis=1)
-        rows = np.arange(len(points))
-        best_squared, best_triangle = squared[rows, pick], triangle[rows, pick]
-        # Beyond the k-th centroid a triangle can be no closer than that distance minus the largest
-        # centroid-to-corner distance; where that leaves room, the box tree settles it.
+        points = np.ascontiguousarray(points.T)
+        squared = self._squared_distances(np.repeat(points, self._neighbours, axis=1), triangle.ravel())
+        pick = np.argmin(squared.reshape(triangle.shape), axis=1)
+        best_squared = squared.reshape(triangle.shape)[np.arange(len(pick)), pick]
+        best_triangle = triangle[np.arange(len(pick)), pick]
+        if self._neighbours == len(self.triangles):
+            return best_triangle
+        # Beyond the k-th centroid no triangle is nearer than that distance minus the reach.
         unsure = np.flatnonzero(centroid_distance[:, -1] - self._reach < np.sqrt(best_squared))
-        if unsure.size and self._neighbours < len(self.triangles):
+        if unsure.size:
             unsure_squared, unsure_triangle = best_squared[unsure], best_triangle[unsure]
-            self._boxes.improve(points[unsure], unsure_squared, unsure_triangle, self._squared_distances)
+            self._boxes.improve(points[:, unsure], unsure_squared, unsure_triangle, self._squared_distances)
             best_triangle[unsure] = unsure_triangle
         return best_triangle
 
@@ -358,7 +347,7 @@ class MeshSurface(Surface):
             block = finite[start:start + _POINT_BLOCK]
             triangle = self._nearest_triangles(flat[block])
             closest[block], feature = self._closest_features(flat[block], triangle)
-            normals[block] = self._feature_normals[triangle, feature]
+            normals[block] = np.take(self._feature_normals, 7 * triangle + feature, axis=0)
         return closest.reshape(points.shape), normals.reshape(points.shape)
 
     def sdf(self, points):
@@ -373,6 +362,6 @@ class MeshSurface(Surface):
         # sqrt makes the barycentric coordinates uniform over the triangle's area.
         root = np.sqrt(rng.random(n))
         along = rng.random(n)
-        v, w = root * (1 - along), root * along
-        frame = self._frames[triangle]
-        return frame[:, 0] + v[:, None] * frame[:, 1] + w[:, None] * frame[:, 2], self.face_normals[triangle]
+        rows = np.take(self._triangle_rows, triangle, axis=1)
+        points = rows[0:3] + root * (1 - along) * rows[3:6] + root * along * rows[6:9]
+        return points.T, self.face_normals[triangle]

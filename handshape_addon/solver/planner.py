@@ -498,8 +498,8 @@ def _refine(model, surface, grasp, c, exact):
     else:
         # Several fingers share the far side (their mean sits on the chord): each closes
         # onto the surface where it meets it.
-        for f in digits[1:]:
-            _close_finger(model, surface, q, wrist, f)
+        for previous, f in zip((None,) + digits[1:-1], digits[1:]):
+            _close_finger(model, surface, q, wrist, f, previous)
     # Bring every contact skin onto the surface: the axis point nearest the surface is put
     # exactly one radius above its closest surface point, at the same fraction along the
     # segment; repeated, this converges on curved surfaces too.
@@ -522,7 +522,7 @@ CLOSE_COARSE = (np.radians(np.linspace(-10, 90, 11)), np.radians(np.linspace(0, 
 CLOSE_FINE = np.radians(np.linspace(-5, 5, 5))
 
 
-def _close_finger(model, surface, q, wrist, finger):
+def _close_finger(model, surface, q, wrist, finger, previous=None):
     """Flex a finger (its abduction kept) until its pad rests on the surface.
 
     Over a grid of MCP and PIP flexion, then a finer one around the best, the pose whose
@@ -531,10 +531,10 @@ def _close_finger(model, surface, q, wrist, finger):
     """
     mcp, pip = (g.ravel() for g in np.meshgrid(*CLOSE_COARSE, indexing="ij"))
     grid = np.broadcast_to(np.stack([mcp, pip], -1), (len(q), len(mcp), 2))
-    best, cost = _closing_cost(model, surface, q, wrist, finger, grid)
+    best, cost = _closing_cost(model, surface, q, wrist, finger, grid, previous)
     dm, dp = (g.ravel() for g in np.meshgrid(CLOSE_FINE * 2, CLOSE_FINE * 2.2, indexing="ij"))
     fine = best[:, None] + np.stack([dm, dp], -1)[None]
-    best2, cost2 = _closing_cost(model, surface, q, wrist, finger, fine)
+    best2, cost2 = _closing_cost(model, surface, q, wrist, finger, fine, previous)
     best = np.where((cost2 < cost)[:, None], best2, best)
     found = np.isfinite(np.minimum(cost, cost2))
     cols = _finger_cols(finger)
@@ -543,8 +543,25 @@ def _close_finger(model, surface, q, wrist, finger):
     q[found, cols[3]] = model.dip_per_pip * best[found, 1]
 
 
-def _closing_cost(model, surface, q, wrist, finger, flexions):
-    """Best (MCP, PIP) per candidate among `flexions` (N, G, 2), and its |distal gap| (inf: none)."""
+def _finger_world_segments(model, finger, q, wrist):
+    """(heads, tails) (N, 3 phalanges, 3) of one finger in world space."""
+    frames = finger_frames(model, finger, q)
+    if model.side == "LEFT":
+        frames = {k: _MIRROR4 @ v @ _MIRROR4 for k, v in frames.items()}
+    heads, tails = [], []
+    for p in ("proximal", "middle", "distal"):
+        w = wrist @ frames[f"{finger}_{p}"]
+        heads.append(w[..., :3, 3])
+        tails.append(w[..., :3, 3] + segment_length(model, f"{finger}_{p}") * w[..., :3, 0])
+    return np.stack(heads, -2), np.stack(tails, -2)
+
+
+def _closing_cost(model, surface, q, wrist, finger, flexions, previous=None):
+    """Best (MCP, PIP) per candidate among `flexions` (N, G, 2), and its |distal gap| (inf: none).
+
+    With `previous` (the neighbour closed before), poses that break the MCP inequality with
+    it or overlap its skin by more than the tolerance are not taken.
+    """
     cols = _finger_cols(finger)
     lim = model.limits[cols]
     flexions = np.stack([np.clip(flexions[..., 0], *lim[1]), np.clip(flexions[..., 1], *lim[2])], -1)
@@ -566,11 +583,24 @@ def _closing_cost(model, surface, q, wrist, finger, flexions):
     d = surface.sdf(pts)
     gap = d.min(axis=-1) - radii                                                    # (N, G, 3)
     clear = (gap[..., :2] > -PENETRATION_TOL).all(axis=-1)
-    # The pad faces the surface when the surface lies on its palmar side: the sdf falls
-    # from the dorsal to the palmar side of the distal axis.
-    mid = world[2][..., :3, 3] + 0.6 * lengths[2] * world[2][..., :3, 0]
-    palmar = world[2][..., :3, 1]
-    facing = surface.sdf(mid + 1e-3 * palmar) < surface.sdf(mid - 1e-3 * palmar)
+    # The validator's pad test: the surface lies within PAD_CONE of the palmar direction,
+    # seen from the distal axis point nearest to it.
+    k = np.argmin(d[:, :, 2], axis=-1)
+    nearest = np.take_along_axis(pts[:, :, 2], k[..., None, None], axis=2)[:, :, 0]
+    toward = normalize(surface.closest(nearest)[0] - nearest)
+    facing = np.einsum("ngi,ngi->ng", toward, world[2][..., :3, 1]) >= math.cos(PAD_CONE)
+    if previous is not None:
+        for first, second, lo, hi in model.mcp_difference:
+            if (first, second) == (previous, finger):
+                diff = q[:, None, DOF_INDEX[f"{previous}_mcp"]] - flexions[..., 0]
+                clear &= (diff > lo) & (diff < hi)
+        ph, pt = _finger_world_segments(model, previous, q, wrist)                  # (N, 3, 3)
+        r_prev = np.array([segment_radius(model, f"{previous}_{p}") for p in parts])
+        mine_h = np.stack([w[..., :3, 3] for w in world], -2)                       # (N, G, 3, 3)
+        mine_t = mine_h + lengths[:, None] * np.stack([w[..., :3, 0] for w in world], -2)
+        dist = segment_distance(mine_h[:, :, :, None], mine_t[:, :, :, None], ph[:, None, None], pt[:, None, None])
+        overlap = (radii[:, None] + r_prev[None] - dist).max(axis=(-1, -2))
+        clear &= overlap <= OVERLAP_TOL
     cost = np.where(facing & clear, np.abs(gap[..., 2]), np.inf)
     best = np.argmin(cost, axis=1)
     return flexions[np.arange(n), best], cost[np.arange(n), best]
@@ -784,7 +814,7 @@ def _approach(model, surface, grasp, q, wrist):
     closed = np.linalg.norm(_contact_frames(model, grasp, closed_pose, "thumb", 0.65)[0]
                             - np.mean([_contact_frames(model, grasp, closed_pose, f, 0.65)[0] for f in digits[1:]],
                                       axis=0), axis=-1)
-    wide = aperture >= closed[:, None] + 0.015
+    wide = aperture >= np.maximum(closed[:, None] + 0.02, 1.3 * closed[:, None])
 
     directions_h = normalize(np.array([[0.0, 1.0, 0.0], [0.7, 1.0, 0.0], [1.0, 0.4, 0.0], [1.0, 0.0, 0.0]]))
     steps = np.linspace(0.0, 1.0, 6)
