@@ -26,7 +26,8 @@ import numpy as np
 from . import quality
 from .geometry_ops import axis_angle, normalize, rotation_between, segment_distance, transform_points
 from .ik import finger_ik, thumb_ik
-from .kinematics import SEGMENTS, capsules, finger_frames, forward_kinematics, segment_length, segment_radius
+from .kinematics import (SEGMENTS, capsules, finger_frames, forward_kinematics, segment_length, segment_radius,
+                         thumb_frames)
 from .model import DOF_INDEX, DOF_NAMES, FINGERS, HandModel
 from .surface import proxy_for
 
@@ -43,7 +44,7 @@ OPPOSITION_TOL = math.radians(20.0)  # SPEC 3, after Iberall (thesis 4.3)
 PAD_CONE = math.radians(70.0)        # the object lies on the pad side, not the nail or the tip
 PAIR_NORMAL_TOL = math.radians(20.0)
 
-PAD_S = (0.45, 0.65, 0.85)           # contact along the distal phalanx (fraction of its length)
+PAD_S = (0.3, 0.45, 0.6, 0.75, 0.9)           # contact along the distal phalanx (fraction of its length)
 LATERAL_S = (0.35, 0.5, 0.65)        # along the index middle phalanx for the key pinch
 THUMB_TILTS = np.radians([0.0, -10.0, 10.0, -20.0, 20.0])
 ROLLS = 10
@@ -55,7 +56,7 @@ SAMPLES_PER_SEGMENT = 9
 # for large objects, converging for small ones.
 TEMPLATE_ABDUCTION = {
     "PINCH": ({"index": 0.0}, {"index": 6.0}),
-    "TRIPOD": ({"index": -3.0, "middle": 3.0},),
+    "TRIPOD": ({"index": -3.0, "middle": 0.0},),
     "FIVE_FINGER": ({"index": -8.0, "middle": 0.0, "ring": 6.0, "little": 14.0},
                     {"index": 4.0, "middle": 1.0, "ring": -2.0, "little": -4.0}),
     "LATERAL": ({"index": 0.0},),
@@ -416,7 +417,33 @@ def _finger_cols(finger):
 THUMB_COLS = [DOF_INDEX[f"thumb_{d}"] for d in ("tr", "tm", "mcp", "tw", "ip")]
 
 
-def _solve_finger(model, grasp, finger, q, inv, axis_world, out_world, s_values=None):
+CLEARANCE = 0.5e-3  # extra room for the other phalanges: their gaps are sampled, not exact
+
+
+def _digit_clearance(model, surface, digit, q, wrist, skip_segment):
+    """Smallest skin gap (N,) of a digit's segments other than its contact segment."""
+    if digit == "thumb":
+        frames = thumb_frames(model, q)
+        parts = ("metacarpal", "proximal", "distal")
+    else:
+        frames = finger_frames(model, digit, q)
+        parts = ("proximal", "middle", "distal")
+    if model.side == "LEFT":
+        frames = {k: _MIRROR4 @ v @ _MIRROR4 for k, v in frames.items()}
+    t = np.linspace(0, 1, 7)
+    worst = np.full(len(q), np.inf)
+    for p in parts:
+        seg = f"{digit}_{p}"
+        if seg == skip_segment:
+            continue
+        w = wrist @ frames[seg]
+        pts = w[:, None, :3, 3] + (segment_length(model, seg) * t)[:, None] * w[:, None, :3, 0]
+        worst = np.minimum(worst, surface.sdf(pts).min(axis=-1) - segment_radius(model, seg))
+    return worst
+
+
+def _solve_finger(model, grasp, finger, q, inv, axis_world, out_world, s_values=None, surface=None,
+                  wrist=None):
     """Finger IK for axis targets (world), the pad facing -out_world.
 
     With `s_values` (N,) each candidate's target is that fraction along the segment;
@@ -439,6 +466,9 @@ def _solve_finger(model, grasp, finger, q, inv, axis_world, out_world, s_values=
         _, out = _contact_frames(model, grasp, pose, finger, s)
         err = np.arccos(np.clip(np.einsum("ni,ni->n", _to_right(model, out), desired), -1, 1))
         usable = reach & within & (True if s_values is None else np.isclose(s_values, s))
+        if surface is not None:
+            # A pad pressed flat would push the thicker phalanges behind it into the surface.
+            usable &= _digit_clearance(model, surface, finger, trial, wrist, contact_segment(grasp, finger)) > CLEARANCE
         err = np.where(usable, err, np.inf)
         better = err < best_err
         best_err = np.where(better, err, best_err)
@@ -449,16 +479,20 @@ def _solve_finger(model, grasp, finger, q, inv, axis_world, out_world, s_values=
     return best_s
 
 
-def _solve_thumb(model, q, inv, axis_world, out_world, s_values=None):
+def _solve_thumb(model, q, inv, axis_world, out_world, s_values=None, surface=None, wrist=None):
     target = _to_right(model, transform_points(inv, axis_world))
     desired = _to_right(model, np.einsum("nij,nj->ni", inv[:, :3, :3], -out_world))
     options = np.unique(s_values) if s_values is not None else PAD_S
     best_err = np.full(len(q), np.inf)
     best = q[:, THUMB_COLS].copy()
+    trial = q.copy()
     for s in options:
         for tilt in THUMB_TILTS:
             angles, reach, within, err = thumb_ik(model, target, desired, s, tilt)
             usable = reach & within & (True if s_values is None else np.isclose(s_values, s))
+            if surface is not None:
+                trial[:, THUMB_COLS] = angles
+                usable &= _digit_clearance(model, surface, "thumb", trial, wrist, "thumb_distal") > CLEARANCE
             err = np.where(usable, err, np.inf)
             better = err < best_err
             best_err = np.where(better, err, best_err)
@@ -490,11 +524,13 @@ def _refine(model, surface, grasp, c, exact):
     inv = _inverse(wrist)
     digits = GRASPS[grasp]
     r_t = _radius(model, "thumb_distal")
-    _solve_thumb(model, q, inv, c["thumb"] + r_t * c["thumb_normal"], c["thumb_normal"])
+    _solve_thumb(model, q, inv, c["thumb"] + r_t * c["thumb_normal"], c["thumb_normal"], surface=surface,
+                 wrist=wrist)
     if len(digits) == 2:
         # One finger opposes the thumb: it goes to the far end of the opposition chord.
         r = _radius(model, contact_segment(grasp, "index"))
-        _solve_finger(model, grasp, "index", q, inv, c["other"] + r * c["other_normal"], c["other_normal"])
+        _solve_finger(model, grasp, "index", q, inv, c["other"] + r * c["other_normal"], c["other_normal"],
+                      surface=surface, wrist=wrist)
     else:
         # Several fingers share the far side (their mean sits on the chord): each closes
         # onto the surface where it meets it.
@@ -511,9 +547,11 @@ def _refine(model, surface, grasp, c, exact):
             contact, normal = measure.closest(nearest)
             target = contact + r * normal
             if digit == "thumb":
-                _solve_thumb(model, q, inv, target, normal, s)
+                _solve_thumb(model, q, inv, target, normal, s, surface=measure, wrist=wrist)
+            elif len(digits) == 2:
+                _solve_finger(model, grasp, digit, q, inv, target, normal, s, surface=measure, wrist=wrist)
             else:
-                _solve_finger(model, grasp, digit, q, inv, target, normal, s)
+                _settle_finger(model, measure, q, wrist, digit)
     _place_idle_fingers(model, surface, grasp, q, wrist)
     return q
 
@@ -541,6 +579,35 @@ def _close_finger(model, surface, q, wrist, finger, previous=None):
     q[found, cols[1]] = best[found, 0]
     q[found, cols[2]] = best[found, 1]
     q[found, cols[3]] = model.dip_per_pip * best[found, 1]
+
+
+def _settle_finger(model, surface, q, wrist, finger, span=math.radians(8), steps=14):
+    """Bisect a finger's MCP flexion (its abduction and PIP kept) until the distal skin touches.
+
+    Keeping the abduction keeps the clearance to the neighbours that the closing found.
+    Candidates whose gap does not change sign within +-span keep their pose.
+    """
+    col = DOF_INDEX[f"{finger}_mcp"]
+    lo_lim, hi_lim = model.limits[col]
+    seg = f"{finger}_distal"
+
+    def gap(mcp):
+        trial = q.copy()
+        trial[:, col] = mcp
+        heads, tails = _finger_world_segments(model, finger, trial, wrist)
+        t = np.linspace(0, 1, SAMPLES_PER_SEGMENT)
+        pts = heads[:, 2, None] + (tails - heads)[:, 2, None] * t[:, None]
+        return surface.sdf(pts).min(axis=-1) - segment_radius(model, seg)
+
+    lo = np.clip(q[:, col] - span, lo_lim, hi_lim)   # less flexed: farther from the surface
+    hi = np.clip(q[:, col] + span, lo_lim, hi_lim)
+    g_lo, g_hi = gap(lo), gap(hi)
+    bracketed = (g_lo >= 0) & (g_hi <= 0)
+    for _ in range(steps):
+        mid = (lo + hi) / 2
+        g = gap(mid)
+        lo, hi = np.where(g >= 0, mid, lo), np.where(g >= 0, hi, mid)
+    q[bracketed, col] = ((lo + hi) / 2)[bracketed]
 
 
 def _finger_world_segments(model, finger, q, wrist):
@@ -582,7 +649,7 @@ def _closing_cost(model, surface, q, wrist, finger, flexions, previous=None):
                     for i, w in enumerate(world)], axis=2)                          # (N, G, 3, 4, 3)
     d = surface.sdf(pts)
     gap = d.min(axis=-1) - radii                                                    # (N, G, 3)
-    clear = (gap[..., :2] > -PENETRATION_TOL).all(axis=-1)
+    clear = (gap[..., :2] > CLEARANCE).all(axis=-1)
     # The validator's pad test: the surface lies within PAD_CONE of the palmar direction,
     # seen from the distal axis point nearest to it.
     k = np.argmin(d[:, :, 2], axis=-1)
@@ -610,32 +677,42 @@ IDLE_POSTURES = ((0.0, 0.0), (20.0, 25.0), (45.0, 60.0), (75.0, 95.0))
 
 
 def _place_idle_fingers(model, surface, grasp, q, wrist):
-    """Fingers outside the grasp: the least flexed posture that stays out of the object."""
+    """Fingers outside the grasp, from the grasp outward: parallel to their neighbour (its
+    abduction), in the first posture that keeps out of the object, off the neighbour's skin
+    and inside the MCP inequalities: the neighbour's own flexion first, then a straight,
+    a relaxed and a curled finger."""
     idle = [f for f in FINGERS if f not in GRASPS[grasp]]
-    if not idle:
-        return
-    base = q.copy()
-    best = np.full((len(q), len(idle), 2), np.nan)
-    for mcp, pip in IDLE_POSTURES:
-        trial = base.copy()
-        for f in idle:
-            trial[:, DOF_INDEX[f"{f}_mcp"]] = math.radians(mcp)
-            trial[:, DOF_INDEX[f"{f}_pip"]] = math.radians(pip)
-            trial[:, DOF_INDEX[f"{f}_abd"]] = 0.0
-        trial = model.couple_dip(trial)
-        heads, tails, radii = capsules(model, trial)
-        t = np.linspace(0, 1, 5)
-        for j, f in enumerate(idle):
-            seg = [_SEG_INDEX[f"{f}_{p}"] for p in ("proximal", "middle", "distal")]
-            pts = heads[:, seg, None] + (tails - heads)[:, seg, None] * t[:, None]
-            gap = (surface.sdf(transform_points(wrist[:, None, None], pts)).min(axis=-1) - radii[seg]).min(axis=-1)
-            free = (gap > PENETRATION_TOL) & np.isnan(best[:, j, 0])
-            best[free, j] = (mcp, pip)
-    for j, f in enumerate(idle):
-        chosen = np.where(np.isnan(best[:, j]), 0.0, best[:, j])
-        q[:, DOF_INDEX[f"{f}_mcp"]] = np.radians(chosen[:, 0])
-        q[:, DOF_INDEX[f"{f}_pip"]] = np.radians(chosen[:, 1])
-    q[:] = model.couple_dip(q)
+    for finger in idle:
+        neighbour = FINGERS[FINGERS.index(finger) - 1]
+        cols, ncols = _finger_cols(finger), _finger_cols(neighbour)
+        postures = [q[:, ncols[1:3]]] + [np.radians(np.broadcast_to(p, (len(q), 2))) for p in IDLE_POSTURES]
+        placed = np.zeros(len(q), bool)
+        nh, nt = _finger_world_segments(model, neighbour, q, wrist)
+        n_r = np.array([segment_radius(model, f"{neighbour}_{p}") for p in ("proximal", "middle", "distal")])
+        radii = np.array([segment_radius(model, f"{finger}_{p}") for p in ("proximal", "middle", "distal")])
+        window = [(lo, hi) for a, b, lo, hi in model.mcp_difference if (a, b) == (neighbour, finger)][0]
+        for posture in postures:
+            trial = q.copy()
+            trial[:, cols[0]] = q[:, ncols[0]]
+            trial[:, cols[1]], trial[:, cols[2]] = posture[:, 0], posture[:, 1]
+            trial = model.couple_dip(model.clamp(trial))
+            heads, tails = _finger_world_segments(model, finger, trial, wrist)
+            s = np.linspace(0, 1, 7)
+            pts = heads[..., None, :] + (tails - heads)[..., None, :] * s[:, None]
+            clear = (surface.sdf(pts).min(axis=-1) - radii).min(axis=-1) > CLEARANCE
+            dist = segment_distance(heads[:, :, None], tails[:, :, None], nh[:, None], nt[:, None])
+            clear &= (radii[:, None] + n_r[None] - dist).max(axis=(-1, -2)) <= OVERLAP_TOL
+            diff = q[:, ncols[1]] - trial[:, cols[1]]
+            clear &= (diff > window[0]) & (diff < window[1])
+            take = clear & ~placed
+            q[take] = trial[take]
+            placed |= take
+        # Where nothing fits, the finger follows its neighbour and validation says why.
+        rest = ~placed
+        trial = q.copy()
+        trial[:, cols[0]] = q[:, ncols[0]]
+        trial[:, cols[1]], trial[:, cols[2]] = postures[0][:, 0], postures[0][:, 1]
+        q[rest] = model.couple_dip(model.clamp(trial))[rest]
     _satisfy_mcp_coupling(model, grasp, q)
 
 
