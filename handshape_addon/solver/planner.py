@@ -48,9 +48,10 @@ PAD_S = (0.3, 0.45, 0.6, 0.75, 0.9)           # contact along the distal phalanx
 LATERAL_S = (0.35, 0.5, 0.65)        # along the index middle phalanx for the key pinch
 THUMB_TILTS = np.radians([0.0, -10.0, 10.0, -20.0, 20.0])
 ROLLS = 10
-PAIRS = 12
-REFINE = 20
+PAIRS = 24
+REFINE = 32
 SAMPLES_PER_SEGMENT = 9
+LINE_CONTACT = 0.3e-3
 
 # Per grasp, abductions (degrees) of the grasping fingers in the opposition library: spread
 # for large objects, converging for small ones.
@@ -545,6 +546,15 @@ def _refine(model, surface, grasp, c, exact):
         for digit in digits:
             nearest, s, r = _nearest_on_contact_segment(model, grasp, q, wrist, measure, digit)
             contact, normal = measure.closest(nearest)
+            if digit == "thumb" and len(digits) == 2:
+                # Oppose the finger where it actually touches: the thumb goes to where the
+                # finger contact's inward normal leaves the object.
+                f_near, _, _ = _nearest_on_contact_segment(model, grasp, q, wrist, measure, digits[1])
+                f_contact, f_normal = measure.closest(f_near)
+                across = measure.exit_point(f_contact, -f_normal)
+                ok = np.isfinite(across).all(axis=1)
+                contact = np.where(ok[:, None], across, contact)
+                normal = np.where(ok[:, None], measure.closest(np.where(ok[:, None], across, contact))[1], normal)
             target = contact + r * normal
             if digit == "thumb":
                 _solve_thumb(model, q, inv, target, normal, s, surface=measure, wrist=wrist)
@@ -765,6 +775,11 @@ def segment_gaps(surface, heads, tails, radii, samples=SAMPLES_PER_SEGMENT):
     denom = d0 - 2 * d1 + d2
     shift = np.where(denom > 1e-12, 0.5 * (d0 - d2) / np.where(denom > 1e-12, denom, 1.0), 0.0)
     tk = (t[k] + np.clip(shift, -1, 1) * (t[1] - t[0]))
+    # A segment lying along a flat face touches along a line: its contact is the middle of
+    # the samples within LINE_CONTACT of the closest one, not whichever came first.
+    line = d <= d.min(axis=-1, keepdims=True) + LINE_CONTACT
+    t_line = (line * t).sum(axis=-1) / line.sum(axis=-1)
+    tk = np.where(line.sum(axis=-1) > 2, t_line, tk)
     best_pt = heads + (tails - heads) * tk[..., None]
     best = np.minimum(surface.sdf(best_pt), d.min(axis=-1))
     return best - radii, best_pt
