@@ -40,7 +40,7 @@ def _validated(vertices, triangles):
         raise ValueError(f"triangle indices must be integers, got dtype {triangles.dtype}")
     bad = np.flatnonzero(~np.isfinite(vertices).all(axis=1))
     if bad.size:
-        raise ValueError(f"{bad.size} vertices have non-finite coordinates (first: vertex {bad[0]})")
+        raise ValueError(f"vertices must have finite coordinates: {bad.size} do not, the first is vertex {bad[0]}")
     low, high = int(triangles.min()), int(triangles.max())
     if low < 0 or high >= len(vertices):
         raise ValueError(f"triangle indices must lie in [0, {len(vertices)}), got {low}..{high}")

@@ -57,7 +57,7 @@ LINE_CONTACT = 0.3e-3
 # for large objects, converging for small ones.
 TEMPLATE_ABDUCTION = {
     "PINCH": ({"index": 0.0}, {"index": 6.0}),
-    "TRIPOD": ({"index": -3.0, "middle": 0.0},),
+    "TRIPOD": ({"index": -3.0, "middle": 0.0}, {"index": 5.0, "middle": -3.0}),
     "FIVE_FINGER": ({"index": -8.0, "middle": 0.0, "ring": 6.0, "little": 14.0},
                     {"index": 4.0, "middle": 1.0, "ring": -2.0, "little": -4.0}),
     "LATERAL": ({"index": 0.0},),
@@ -263,8 +263,10 @@ def opposition_library(model: HandModel, grasp: str):
             block[:, DOF_INDEX[f"{f}_abd"]] = math.radians(abduction[f])
             block[:, DOF_INDEX[f"{f}_pip"]] = pip.ravel()
         blocks.append(block)
+    variant = np.repeat(np.arange(len(blocks)), mcp.size)
     finger_q = model.couple_dip(model.clamp(np.concatenate(blocks)))
-    finger_q = finger_q[model.mcp_inequalities_hold(finger_q)]
+    coupled = model.mcp_inequalities_hold(finger_q)
+    finger_q, variant = finger_q[coupled], variant[coupled]
     pose = forward_kinematics(model, finger_q)
     s_mid = LATERAL_S[1] if grasp == "LATERAL" else PAD_S[1]
     pads, outs = [], []
@@ -301,7 +303,7 @@ def opposition_library(model: HandModel, grasp: str):
     q[:, [DOF_INDEX[f"thumb_{d}"] for d in ("tr", "tm", "mcp", "tw", "ip")]] = angles
     direction = take(dirs[:, None].repeat(len(widths), 1))[fi, wi]
     lib = {"q": q, "thumb_contact": take(contact)[fi, wi], "vf": vf[fi], "axis": -direction,
-           "width": widths[wi], "error": err[fi, wi]}
+           "width": widths[wi], "error": err[fi, wi], "variant": variant[fi]}
     _LIBRARY_CACHE[key] = lib
     return lib
 
@@ -311,9 +313,17 @@ def _templates(model, grasp, widths, per_width=6):
     lib = opposition_library(model, grasp)
     widths = np.asarray(widths, float)
     close = np.abs(lib["width"][None] - widths[:, None]) <= 0.1 * widths[:, None] + 3e-3
-    score = np.where(close, lib["error"][None], np.inf)
-    pick = np.argsort(score, axis=1)[:, :per_width]                   # (M, K)
-    ok = np.isfinite(np.take_along_axis(score, pick, axis=1))
+    variants = np.unique(lib["variant"])
+    share = max(1, per_width // len(variants))
+    picks, oks = [], []
+    # Every abduction variant gets its share, so spread fingers (large objects) and
+    # converging ones (small objects) are both tried.
+    for v in variants:
+        score = np.where(close & (lib["variant"] == v)[None], lib["error"][None], np.inf)
+        pick = np.argsort(score, axis=1)[:, :share]
+        picks.append(pick)
+        oks.append(np.isfinite(np.take_along_axis(score, pick, axis=1)))
+    pick, ok = np.concatenate(picks, axis=1), np.concatenate(oks, axis=1)
     return {"q": lib["q"][pick], "ok": ok, "thumb_contact": lib["thumb_contact"][pick], "vf": lib["vf"][pick],
             "axis": lib["axis"][pick]}
 
