@@ -1,4 +1,5 @@
-"""Headless demo: build a hand, pose it, save out/demo.blend and a Workbench render out/demo.png.
+"""Headless demo: a posed hand (out/demo.png), then pinch, tripod and five-finger grasps of a box,
+a cylinder and a sphere, animated in out/demo.blend, with a contact sheet out/precision.png.
 
     python run.py demo                                  (the bpy module, in a venv it creates)
     blender -b --factory-startup --python scripts/demo.py -- --out out
@@ -60,6 +61,119 @@ def render_workbench(scene, filepath, size=(1280, 800)):
     bpy.ops.render.render(write_still=True)
 
 
+SHEET_OBJECTS = (("BOX", (0.04, 0.06, 0.08), "box 4 cm"), ("CYLINDER", (0.04, 0.04, 0.10), "cylinder 4 cm"),
+                 ("SPHERE", (0.045,) * 3, "sphere 4.5 cm"))
+SHEET_GRASPS = ("PINCH", "TRIPOD", "FIVE_FINGER")
+VIEWS = {"front": (0.0, -1.0, 0.0), "side": (1.0, 0.0, 0.0), "top": (0.0, 0.0, 1.0)}
+
+
+def label(scene, text, location, size=0.011):
+    curve = bpy.data.curves.new(f"Label {text}", "FONT")
+    curve.body = text
+    curve.size = size
+    curve.align_x = "CENTER"
+    obj = bpy.data.objects.new(f"Label {text}", curve)
+    obj.location = location
+    obj.rotation_euler = (math.pi / 2, 0.0, 0.0)  # faces the front view
+    obj.color = (0.1, 0.1, 0.1, 1.0)
+    scene.collection.objects.link(obj)
+    return obj
+
+
+def grasp_pairs(scene, spacing=0.6):
+    """One hand and one object per grasp of the sheet, side by side, planned and animated."""
+    pairs = []
+    for row, (shape, dims, name) in enumerate(SHEET_OBJECTS):
+        for col, grasp in enumerate(SHEET_GRASPS):
+            origin = Vector((col * spacing, 0.0, -row * spacing))
+            hand = api.add_hand(location=tuple(origin), name=f"Hand {grasp.lower()} {shape.lower()}")
+            target = api.add_object(shape=shape, dimensions=dims, location=tuple(origin + Vector((0.3, 0.05, 0.0))),
+                                    name=f"{name} ({grasp.lower()})")
+            result = api.calculate(hand, target, grasp)
+            status = "valid" if result.valid else "no valid grasp"
+            if result.valid:
+                api.animate(hand, 1, 40)
+            metrics = result.best.metrics if result.best else {}
+            print(f"{grasp:12s} {name:14s} {status:15s} {result.seconds * 1000:6.0f} ms  "
+                  f"epsilon {metrics.get('epsilon', float('nan')):.3f}  u {metrics.get('u', float('nan')) * 1000:.1f} mm")
+            pairs.append((hand, target, f"{grasp.replace('_', ' ').lower()}, {name}"
+                                        f"{'' if result.valid else ' (none valid)'}"))
+    return pairs
+
+
+def render_views(scene, objects, filepath_stem, size=300):
+    """Front, side and top orthographic Workbench renders framing `objects`; returns the PNG paths."""
+    points = [o.matrix_world @ Vector(c) for o in objects for c in o.bound_box]
+    lo = Vector(tuple(min(p[i] for p in points) for i in range(3)))
+    hi = Vector(tuple(max(p[i] for p in points) for i in range(3)))
+    centre, extent = (lo + hi) / 2, max((hi - lo)[:]) * 1.35
+    cam_data = bpy.data.cameras.new("Sheet Camera")
+    cam_data.type = "ORTHO"
+    cam_data.ortho_scale = extent
+    cam = bpy.data.objects.new("Sheet Camera", cam_data)
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+    paths = []
+    for view, direction in VIEWS.items():
+        d = Vector(direction)
+        cam.location = centre + d * 2.0
+        # The camera's Y is its up; looking straight down, world Y is up in the picture.
+        cam.rotation_euler = (0.0, 0.0, 0.0) if view == "top" else (-d).to_track_quat("-Z", "Y").to_euler()
+        path = f"{filepath_stem}_{view}.png"
+        render_workbench(scene, path, (size, size))
+        paths.append(path)
+    bpy.data.objects.remove(cam)
+    return paths
+
+
+def contact_sheet(paths_by_row, out_path):
+    """Tile rows of equally sized PNGs into one PNG (through Blender's image API)."""
+    import numpy as np
+    rows = []
+    for paths in paths_by_row:
+        tiles = []
+        for p in paths:
+            img = bpy.data.images.load(p)
+            w, h = img.size
+            tiles.append(np.array(img.pixels[:]).reshape(h, w, 4))
+            bpy.data.images.remove(img)
+        rows.append(np.concatenate(tiles, axis=1))
+    sheet = np.concatenate(rows[::-1], axis=0)  # Blender images start at the bottom row
+    h, w = sheet.shape[:2]
+    img = bpy.data.images.new("Contact Sheet", w, h, alpha=True)
+    img.pixels = sheet.ravel()
+    img.filepath_raw = str(out_path)
+    img.file_format = "PNG"
+    img.save()
+    bpy.data.images.remove(img)
+
+
+def precision_demo(out):
+    """Plan pinch, tripod and five-finger grasps of a box, a cylinder and a sphere; animate; render."""
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    scene.frame_start, scene.frame_end = 1, 40
+    pairs = grasp_pairs(scene)
+    bpy.ops.wm.save_as_mainfile(filepath=str(out / "demo.blend"))
+    rows = []
+    tmp = out / "views"
+    tmp.mkdir(exist_ok=True)
+    everything = list(bpy.data.objects)
+    for i, (hand, target, text) in enumerate(pairs):
+        scene.frame_set(40)
+        keep = {hand, target} | set(rig.skins(hand).values())
+        for o in everything:
+            o.hide_render = o not in keep
+        tag = label(scene, text, target.matrix_world.translation + Vector((0.0, -0.05, 0.075)))
+        bpy.context.view_layer.update()
+        rows.append(render_views(scene, [target] + list(rig.skins(hand).values()), str(tmp / f"grasp{i}")))
+        bpy.data.objects.remove(tag)
+    for o in everything:
+        o.hide_render = False
+    contact_sheet(rows, out / "precision.png")
+    return pairs
+
+
 def main(argv):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default=str(ROOT / "out"), help="output folder (default: out/)")
@@ -81,6 +195,8 @@ def main(argv):
     render_workbench(scene, png)
     print(f"wrote {blend} and {png}")
     print("joint angles (deg, evaluated): " + ", ".join(f"{k} {v:.1f}" for k, v in angles.items()))
+    precision_demo(out)
+    print(f"wrote {out / 'demo.blend'} (nine grasps, animated on frames 1-40) and {out / 'precision.png'}")
 
 
 if __name__ == "__main__":

@@ -59,50 +59,62 @@ def _first_of_each_group(values, group_starts):
 class _BoxTree:
     """A hierarchy of oriented boxes over the triangles, split at the median of the widest axis.
 
-    Each box follows the principal axes of its triangles' corners, so a patch of surface gets
-    a thin box and the distance to the box is nearly the distance to the patch.
+    Each box follows the principal axes of what it holds, so a patch of surface gets a thin
+    box and the distance to the box is nearly the distance to the patch.
     """
 
-    def __init__(self, corners, leaf_size=8):
+    def __init__(self, corners, leaf_size=4):
         n = len(corners)
         # Leaves then hold more than leaf_size / 2 and at most leaf_size triangles.
         self.depth = max(0, int(np.ceil(np.log2(n / leaf_size))))
         centroids = corners.mean(axis=1)
         order = np.arange(n)
         for level in range(self.depth):
-            starts, node = self._ranges(level, n)
+            starts, sizes = self._ranges(level, n)
             sorted_centroids = centroids[order]
-            spread = np.maximum.reduceat(sorted_centroids, starts) - np.minimum.reduceat(sorted_centroids, starts)
-            key = sorted_centroids[np.arange(n), np.argmax(spread, axis=1)[node]]
-            order = order[np.lexsort((key, node))]
-        origin = centroids.mean(axis=0)
-        points = (corners[order] - origin).reshape(-1, 3)
-        boxes = []
+            low = np.minimum.reduceat(sorted_centroids, starts)
+            spread = np.maximum.reduceat(sorted_centroids, starts) - low
+            axis = np.argmax(spread, axis=1)
+            rows = np.arange(len(starts))
+            # Each node's keys scaled into [0, 1) and offset by its number sort all nodes in one go.
+            fraction = (sorted_centroids[np.arange(n), np.repeat(axis, sizes)] - np.repeat(low[rows, axis], sizes)) \
+                / np.repeat(spread[rows, axis] * (1 + 1e-9) + 1e-300, sizes)
+            order = order[np.argsort(np.repeat(rows, sizes) + fraction, kind="stable")]
+        # Coordinate-major, so each box's reductions run along contiguous memory.
+        coordinates = np.ascontiguousarray(corners[order].transpose(2, 0, 1))
+        levels = []
         for level in range(self.depth + 1):
-            starts, node = self._ranges(level, n)
-            starts, node = 3 * starts, np.repeat(node, 3)
-            mean = np.add.reduceat(points, starts) / np.diff(np.r_[starts, len(points)])[:, None]
-            centred = points - mean[node]
-            # Any orthonormal axes give a valid box; the principal ones give a thin one.
-            _, axes = np.linalg.eigh(np.add.reduceat(centred[:, :, None] * centred[:, None, :], starts))
-            local = np.einsum("pi,pij->pj", centred, axes[node])
-            low, high = np.minimum.reduceat(local, starts), np.maximum.reduceat(local, starts)
-            centre = origin + mean + np.einsum("nij,nj->ni", axes, (low + high) / 2)
-            boxes.append(np.column_stack([centre, axes.transpose(0, 2, 1).reshape(-1, 9), (high - low) / 2]))
+            # Short nodes repeat their last triangle, harmless for a box or a minimum.
+            members = self._padded(*self._ranges(level, n))
+            levels.append(self._fit(coordinates[:, members].reshape(3, len(members), -1).transpose(1, 0, 2)))
         # Heap order (the box at i has children 2i + 1 and 2i + 2), one row per quantity.
-        self._boxes = np.ascontiguousarray(np.concatenate(boxes).T)
-        starts, _ = self._ranges(self.depth, n)
-        sizes = np.diff(np.r_[starts, n])
-        # Short leaves repeat their last triangle, harmless for a minimum, so leaves form one table.
-        self._leaf_triangles = order[starts[:, None] + np.minimum(np.arange(sizes.max()), sizes[:, None] - 1)]
+        self._boxes = np.ascontiguousarray(np.concatenate(levels).T)
+        self._leaf_triangles = order[members]
         self._first_leaf = 2 ** self.depth - 1
 
     @staticmethod
+    def _fit(points):
+        """Oriented boxes around points (n, 3, m), as rows of centre, three unit axes, half sizes.
+
+        Any orthonormal axes give a box that contains the points; the principal ones a thin box.
+        """
+        mean = points.mean(axis=2)
+        centred = points - mean[:, :, None]
+        _, axes = np.linalg.eigh(centred @ centred.transpose(0, 2, 1))
+        local = axes.transpose(0, 2, 1) @ centred
+        low, high = local.min(axis=2), local.max(axis=2)
+        centre = mean + (axes @ ((low + high) / 2)[:, :, None])[:, :, 0]
+        return np.column_stack([centre, axes.transpose(0, 2, 1).reshape(-1, 9), (high - low) / 2])
+
+    @staticmethod
+    def _padded(starts, sizes):
+        return starts[:, None] + np.minimum(np.arange(sizes.max()), sizes[:, None] - 1)
+
+    @staticmethod
     def _ranges(level, n):
-        """Where each node of `level` starts among the sorted triangles, and each triangle's node."""
-        count = 2 ** level
-        starts = np.arange(count) * n // count
-        return starts, np.repeat(np.arange(count), np.diff(np.r_[starts, n]))
+        """Where each node of `level` starts among the sorted triangles, and how many it holds."""
+        starts = np.arange(2 ** level) * n // 2 ** level
+        return starts, np.diff(np.r_[starts, n])
 
     def _box_squared_distances(self, points, node):
         box = np.take(self._boxes, node, axis=1)

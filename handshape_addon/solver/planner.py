@@ -192,8 +192,11 @@ def _opposition_pairs(surface, rng, w_min, w_max, samples=96):
             if all(np.linalg.norm(points[i] - points[j]) > 0.15 * surface.torque_scale for j in chosen):
                 chosen.append(i)
     c = np.array(chosen)
+    # The object's long axis (principal direction of its surface samples).
+    centred = points - points.mean(axis=0)
+    long_axis = np.linalg.eigh(centred.T @ centred)[1][:, -1]
     return {"thumb": points[c], "thumb_normal": normals[c], "other": exits[c], "other_normal": exit_normals[c],
-            "width": width[c]}
+            "width": width[c], "long_axis": long_axis}
 
 
 # -- 2. templates ---------------------------------------------------------------------------
@@ -308,13 +311,13 @@ def opposition_library(model: HandModel, grasp: str):
     return lib
 
 
-def _templates(model, grasp, widths, per_width=6):
+def _templates(model, grasp, widths, per_variant=5):
     """Library poses for each width (M): the best-opposed ones within a few millimetres of it."""
     lib = opposition_library(model, grasp)
     widths = np.asarray(widths, float)
     close = np.abs(lib["width"][None] - widths[:, None]) <= 0.1 * widths[:, None] + 3e-3
     variants = np.unique(lib["variant"])
-    share = max(1, per_width // len(variants))
+    share = per_variant
     picks, oks = [], []
     # Every abduction variant gets its share, so spread fingers (large objects) and
     # converging ones (small objects) are both tried.
@@ -357,11 +360,19 @@ def _screen(model, surface, grasp, pairs):
     m_idx, k_idx = np.nonzero(tpl["ok"])
     if len(m_idx) == 0:
         return None
-    rolls = np.linspace(0, 2 * np.pi, ROLLS, endpoint=False)
     a_obj = normalize(pairs["other"] - pairs["thumb"])[m_idx]                # (N, 3)
     a_hand = tpl["axis"][m_idx, k_idx]
     r0 = rotation_between(a_hand, a_obj)                                      # (N, 3, 3)
-    rot = axis_angle(a_obj[:, None], rolls[None]) @ r0[:, None]              # (N, R, 3, 3)
+    # Sampled rolls about the opposition axis, and the two that lay the fingers' spread
+    # (the hand's z) along the object's long axis, the way fingers line up on a rod.
+    spread = np.einsum("nij,j->ni", r0, [0.0, 0.0, 1.0])
+    long_axis = pairs["long_axis"]
+    spread_p = normalize(spread - np.einsum("ni,ni->n", spread, a_obj)[:, None] * a_obj)
+    long_p = normalize(long_axis - (a_obj @ long_axis)[:, None] * a_obj)
+    aligned = np.arctan2(np.einsum("ni,ni->n", np.cross(spread_p, long_p), a_obj), np.einsum("ni,ni->n", spread_p, long_p))
+    rolls = np.concatenate([np.broadcast_to(np.linspace(0, 2 * np.pi, ROLLS, endpoint=False), (len(a_obj), ROLLS)),
+                            aligned[:, None], aligned[:, None] + np.pi], axis=1)   # (N, R)
+    rot = axis_angle(a_obj[:, None], rolls) @ r0[:, None]                    # (N, R, 3, 3)
     p_t = tpl["thumb_contact"][m_idx, k_idx]
     trans = pairs["thumb"][m_idx][:, None] - np.einsum("nrij,nj->nri", rot, p_t)
     wrist = np.zeros(rot.shape[:2] + (4, 4))
