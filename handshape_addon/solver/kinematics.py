@@ -98,17 +98,18 @@ def segment_radius(model: HandModel, segment: str) -> float:
     return model.fingers[digit].radii[FINGER_SEGMENTS.index(part)]
 
 
-def finger_frames(model: HandModel, finger: str, q):
+def finger_frames(model: HandModel, finger: str, q, with_metacarpal=True):
     """Right-hand frames of one finger (thesis 3.3.2, fingers offset along z)."""
     f = model.fingers[finger]
     abd, mcp, pip, dip = (q[..., DOF_INDEX[f"{finger}_{d}"]] for d in ("abd", "mcp", "pip", "dip"))
-    shape = q.shape[:-1]
-    meta = np.broadcast_to(metacarpal_frame(f.metacarpal_base, f.mcp), shape + (4, 4))
     proximal = _fixed(translation=f.mcp) @ _rot(abd, "y") @ _rot(mcp, "z")
     middle = proximal @ _along_x(f.lengths[0]) @ _rot(pip, "z")
     distal = middle @ _along_x(f.lengths[1]) @ _rot(dip, "z")
-    return {f"{finger}_metacarpal": meta, f"{finger}_proximal": proximal,
-            f"{finger}_middle": middle, f"{finger}_distal": distal}
+    frames = {f"{finger}_proximal": proximal, f"{finger}_middle": middle, f"{finger}_distal": distal}
+    if with_metacarpal:
+        frames[f"{finger}_metacarpal"] = np.broadcast_to(metacarpal_frame(f.metacarpal_base, f.mcp),
+                                                         q.shape[:-1] + (4, 4))
+    return frames
 
 
 def thumb_frames(model: HandModel, q, tr_offset=None):

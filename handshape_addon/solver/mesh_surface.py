@@ -47,6 +47,18 @@ def _validated(vertices, triangles):
     return vertices, triangles.astype(np.intp)
 
 
+def _z_order(points):
+    """An order of points (n, 3) along a Morton curve: queries near each other in space then run
+    together, and the trees' and triangles' rows they read stay in cache."""
+    if len(points) < 2:
+        return np.arange(len(points))
+    low = points.min(axis=0)
+    cell = ((points - low) * (1023 / max(float(np.ptp(points, axis=0).max()), 1e-300))).astype(np.uint32)
+    for shift, mask in ((16, 0x030000FF), (8, 0x0300F00F), (4, 0x030C30C3), (2, 0x09249249)):
+        cell = (cell | (cell << shift)) & mask  # spreads each coordinate's 10 bits three apart
+    return np.argsort(cell[:, 0] | (cell[:, 1] << 1) | (cell[:, 2] << 2))
+
+
 def _first_of_each_group(values, group_starts):
     """Index of the first smallest value in each run of `values` starting at `group_starts`."""
     group = np.zeros(len(values), np.intp)
@@ -355,6 +367,7 @@ class MeshSurface(Surface):
         normals = np.full(flat.shape, np.nan)
         # Non-finite queries (say, the NaN of a missed exit_point) answer NaN instead of breaking the batch.
         finite = np.flatnonzero(np.isfinite(flat).all(axis=1))
+        finite = finite[_z_order(flat[finite])]
         for start in range(0, len(finite), _POINT_BLOCK):
             block = finite[start:start + _POINT_BLOCK]
             triangle = self._nearest_triangles(flat[block])

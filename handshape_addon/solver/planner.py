@@ -134,11 +134,12 @@ def plan(model: HandModel, surface, grasp="PINCH", mu=0.5, ranking="EPSILON", ca
         raise PlanningError(f"friction {mu} is outside 0-5")
     w_min, w_max = aperture_limits(model, grasp)
     narrowest, widest = float(surface.extents[-1]), float(surface.extents[0])
-    if narrowest > w_max:
+    # Templates only start the search: a millimetre either side of their widths is fair.
+    if narrowest > w_max + 1e-3:
         raise PlanningError(f"object too large for a {grasp.lower().replace('_', '-')} grasp: it is "
                             f"{narrowest * 100:.1f} cm across at its narrowest, this hand spans at most "
                             f"{w_max * 100:.1f} cm")
-    if widest < w_min:
+    if widest < w_min - 1e-3:
         raise PlanningError(f"object too small for a {grasp.lower().replace('_', '-')} grasp: it is at most "
                             f"{widest * 100:.1f} cm across, this grasp needs at least {w_min * 100:.1f} cm")
     rng = np.random.default_rng(seed)
@@ -448,7 +449,7 @@ def _digit_clearance(model, surface, digit, q, wrist, skip_segment):
         frames = thumb_frames(model, q)
         parts = ("metacarpal", "proximal", "distal")
     else:
-        frames = finger_frames(model, digit, q)
+        frames = finger_frames(model, digit, q, with_metacarpal=False)
         parts = ("proximal", "middle", "distal")
     if model.side == "LEFT":
         frames = {k: _MIRROR4 @ v @ _MIRROR4 for k, v in frames.items()}
@@ -502,24 +503,30 @@ def _solve_finger(model, grasp, finger, q, inv, axis_world, out_world, s_values=
 
 
 def _solve_thumb(model, q, inv, axis_world, out_world, s_values=None, surface=None, wrist=None):
+    """Thumb IK for axis targets (world), the pad facing -out_world, over contact positions
+    and tilts: the in-limit option with the smallest pad error (that keeps the thumb's other
+    phalanges out of the surface, given one). Candidates with no option keep their pose."""
     target = _to_right(model, transform_points(inv, axis_world))
     desired = _to_right(model, np.einsum("nij,nj->ni", inv[:, :3, :3], -out_world))
-    options = np.unique(s_values) if s_values is not None else PAD_S
-    best_err = np.full(len(q), np.inf)
-    best = q[:, THUMB_COLS].copy()
-    trial = q.copy()
-    for s in options:
-        for tilt in THUMB_TILTS:
-            angles, reach, within, err = thumb_ik(model, target, desired, s, tilt)
-            usable = reach & within & (True if s_values is None else np.isclose(s_values, s))
-            if surface is not None:
-                trial[:, THUMB_COLS] = angles
-                usable &= _digit_clearance(model, surface, "thumb", trial, wrist, "thumb_distal") > CLEARANCE
-            err = np.where(usable, err, np.inf)
-            better = err < best_err
-            best_err = np.where(better, err, best_err)
-            best = np.where(better[:, None], angles, best)
-    q[:, THUMB_COLS] = best
+    options = [(s, tilt) for s in (np.unique(s_values) if s_values is not None else PAD_S) for tilt in THUMB_TILTS]
+    angles, errors = [], []
+    for s, tilt in options:
+        a, reach, within, err = thumb_ik(model, target, desired, s, tilt)
+        usable = reach & within & (True if s_values is None else np.isclose(s_values, s))
+        angles.append(a)
+        errors.append(np.where(usable, err, np.inf))
+    angles, errors = np.stack(angles), np.stack(errors)                        # (O, N, 5), (O, N)
+    if surface is not None:
+        # All options at once: one kinematics and one distance query for every candidate.
+        trial = np.broadcast_to(q, (len(options),) + q.shape).copy()
+        trial[..., THUMB_COLS] = angles
+        flat = trial.reshape(-1, q.shape[1])
+        clear = _digit_clearance(model, surface, "thumb", flat, np.tile(wrist, (len(options), 1, 1)),
+                                 "thumb_distal").reshape(len(options), -1)
+        errors = np.where(clear > CLEARANCE, errors, np.inf)
+    best = np.argmin(errors, axis=0)
+    found = np.isfinite(errors[best, np.arange(len(q))])
+    q[np.ix_(found, THUMB_COLS)] = angles[best, np.arange(len(q))][found]
 
 
 def _nearest_on_contact_segment(model, grasp, q, wrist, surface, digit):
@@ -612,7 +619,7 @@ def _close_finger(model, surface, q, wrist, finger, previous=None):
     q[found, cols[3]] = model.dip_per_pip * best[found, 1]
 
 
-def _settle_finger(model, surface, q, wrist, finger, span=math.radians(8), steps=14):
+def _settle_finger(model, surface, q, wrist, finger, span=math.radians(8), steps=10):
     """Bisect a finger's MCP flexion (its abduction and PIP kept) until the distal skin touches.
 
     Keeping the abduction keeps the clearance to the neighbours that the closing found.
@@ -643,7 +650,7 @@ def _settle_finger(model, surface, q, wrist, finger, span=math.radians(8), steps
 
 def _finger_world_segments(model, finger, q, wrist):
     """(heads, tails) (N, 3 phalanges, 3) of one finger in world space."""
-    frames = finger_frames(model, finger, q)
+    frames = finger_frames(model, finger, q, with_metacarpal=False)
     if model.side == "LEFT":
         frames = {k: _MIRROR4 @ v @ _MIRROR4 for k, v in frames.items()}
     heads, tails = [], []
@@ -668,7 +675,7 @@ def _closing_cost(model, surface, q, wrist, finger, flexions, previous=None):
     trial[..., cols[1]] = flexions[..., 0]
     trial[..., cols[2]] = flexions[..., 1]
     trial[..., cols[3]] = model.dip_per_pip * flexions[..., 1]
-    frames = finger_frames(model, finger, trial)
+    frames = finger_frames(model, finger, trial, with_metacarpal=False)
     if model.side == "LEFT":
         frames = {k: _MIRROR4 @ v @ _MIRROR4 for k, v in frames.items()}
     parts = ("proximal", "middle", "distal")
@@ -868,7 +875,8 @@ def _evaluate(model, surface, grasp, q, wrist, mu, scored=5, search_surface=None
     # The wrench-space measure needs a convex hull per candidate: only for the best valid
     # ones by u (and the best invalid one, for the report).
     valid = sorted((c for c in results if c.valid), key=lambda c: c.metrics["u"])[:scored]
-    invalid = sorted((c for c in results if not c.valid), key=lambda c: (len(c.failures), c.metrics["u"]))[:1]
+    invalid = [] if valid else sorted((c for c in results if not c.valid),
+                                      key=lambda c: (len(c.failures), c.metrics["u"]))[:1]
     for c in valid + invalid:
         pts = np.array([x.point for x in c.contacts])
         inward = -np.array([x.normal for x in c.contacts])

@@ -1,0 +1,431 @@
+"""Precision-grasp benchmark: the planner against a generic optimiser on the thesis object matrix.
+
+    .venv-bpy50/bin/python benchmarks/precision.py [--repeats 7] [--baseline-repeats 3]
+                                                   [--json out/bench_precision.json] [--quick] [--full]
+
+Prints a table and the SPEC targets beside the measured figures; writes the same as JSON.
+Not a test: nothing here passes or fails, the numbers are for the reader. `--quick` runs a
+subset with 2 repeats (under a minute); `--full` adds the meshes to the baseline.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import time
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+import scipy
+from scipy.optimize import minimize
+from scipy.spatial.transform import Rotation
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+from handshape_addon.solver import (DOF_INDEX, DOF_NAMES, SEGMENTS, forward_kinematics, load_model,  # noqa: E402
+                                    segment_radius)
+from handshape_addon.solver import planner  # noqa: E402
+from handshape_addon.solver.geometry_ops import axis_angle, normalize, segment_distance, transform_points  # noqa: E402
+from handshape_addon.solver.mesh_surface import MeshSurface  # noqa: E402
+from handshape_addon.solver.surface import Box, Cylinder, Sphere  # noqa: E402
+
+CENTRE = (0.3, 0.05, 0.0)
+MU = 0.5
+SPEC_PRIMITIVE_MS = 50.0
+SPEC_MESH_20K_MS = 200.0
+SPEC_GROWTH = 3.0
+# Stacks n of a UV sphere; it has 4 n (n - 1) triangles: 960, 19880 and 100488.
+MESH_STACKS = {"1k": 16, "20k": 71, "100k": 159}
+MESH_DIAMETER = 0.045
+
+
+# -- cases ----------------------------------------------------------------------------------
+
+def uv_sphere(diameter, stacks):
+    """A closed, outward-wound UV sphere (vertices on the sphere) with 2 * stacks slices."""
+    slices = 2 * stacks
+    r = diameter / 2
+    polar = np.linspace(0, np.pi, stacks + 1)[1:-1]
+    azimuth = np.linspace(0, 2 * np.pi, slices, endpoint=False)
+    ring = np.stack(np.meshgrid(polar, azimuth, indexing="ij"), -1).reshape(-1, 2)
+    vertices = np.vstack([[0, 0, r],
+                          r * np.column_stack([np.sin(ring[:, 0]) * np.cos(ring[:, 1]),
+                                               np.sin(ring[:, 0]) * np.sin(ring[:, 1]), np.cos(ring[:, 0])]),
+                          [0, 0, -r]]) + np.asarray(CENTRE)
+    bottom = len(vertices) - 1
+    j = np.arange(slices)
+    k = (j + 1) % slices
+    tris = [np.column_stack([np.zeros(slices, int), 1 + j, 1 + k])]
+    for i in range(stacks - 2):
+        a, b = 1 + i * slices + j, 1 + i * slices + k
+        c, d = a + slices, b + slices
+        tris += [np.column_stack([a, c, d]), np.column_stack([a, d, b])]
+    last = 1 + (stacks - 2) * slices
+    tris.append(np.column_stack([last + j, np.full(slices, bottom), last + k]))
+    return vertices, np.vstack(tris)
+
+
+def primitive_cases(quick):
+    box_widths, cyl_diameters, sphere_diameters = (0.015, 0.04, 0.07), (0.015, 0.04, 0.07), (0.02, 0.045, 0.07)
+    if quick:
+        box_widths, cyl_diameters, sphere_diameters = (0.04,), (0.04,), (0.045,)
+    shapes = ([(f"box {w * 100:g} cm", Box(CENTRE, np.eye(3), (w, 0.06, 0.08)), w) for w in box_widths]
+              + [(f"cylinder {d * 100:g} cm", Cylinder(CENTRE, np.eye(3), d / 2, 0.10), d) for d in cyl_diameters]
+              + [(f"sphere {d * 100:g} cm", Sphere(CENTRE, d / 2), d) for d in sphere_diameters])
+    cases = []
+    for grasp in ("PINCH", "TRIPOD", "FIVE_FINGER", "LATERAL"):
+        for name, surface, size in shapes:
+            # The key pinch is only meant for thin objects (thesis matrix).
+            if grasp == "LATERAL" and (surface.kind == "SPHERE" or size > 0.045):
+                continue
+            cases.append({"case": name, "grasp": grasp, "kind": "primitive", "surface": surface})
+    return cases
+
+
+def mesh_cases(quick):
+    cases = []
+    for label, stacks in MESH_STACKS.items():
+        if quick and label != "1k":
+            continue
+        vertices, triangles = uv_sphere(MESH_DIAMETER, stacks)
+        t0 = time.perf_counter()
+        surface = MeshSurface(vertices, triangles)
+        build_ms = (time.perf_counter() - t0) * 1000
+        for grasp in ("PINCH", "TRIPOD"):
+            cases.append({"case": f"mesh sphere {label}", "grasp": grasp, "kind": "mesh", "mesh": label,
+                          "triangles": len(surface.triangles), "mesh_build_ms": build_ms,
+                          "surface": surface})
+    return cases
+
+
+# -- the planner ----------------------------------------------------------------------------
+
+def run_planner(model, surface, grasp, repeats):
+    t0 = time.perf_counter()
+    try:
+        planner.plan(model, surface, grasp, MU, seed=0)
+    except planner.PlanningError as exc:
+        return {"refused": str(exc)}
+    first_ms = (time.perf_counter() - t0) * 1000
+    times, valid, seed0 = [], [], None
+    for seed in range(repeats):
+        t0 = time.perf_counter()
+        result = planner.plan(model, surface, grasp, MU, seed=seed)
+        times.append((time.perf_counter() - t0) * 1000)
+        valid.append(result.valid)
+        if seed == 0:
+            seed0 = result
+    best = seed0.best
+    return {"first_ms": first_ms, "times_ms": times, "median_ms": statistics.median(times), "worst_ms": max(times),
+            "valid_rate": float(np.mean(valid)), "seed0_valid": seed0.valid,
+            "epsilon": best.metrics["epsilon"] if best else None, "u": best.metrics["u"] if best else None,
+            "reason": seed0.reason}
+
+
+# -- the baseline: one generic optimiser over the whole pose ----------------------------------
+#
+# Variables: every joint DOF but the DIPs (set to dip_per_pip x PIP, so the coupling holds by
+# construction), the wrist translation in decimetres (so that a step in it weighs about as
+# much as a step of a radian in an angle: L-BFGS is sensitive to scaling) and the wrist
+# rotation vector. The penalty has one term per planner constraint, each a squared violation
+# in units of its tolerance and aimed a little inside it, so a total below 1 means the pose
+# meets every one of them. Left out: the approach path (open hand clear of the object),
+# which needs the planner's preshape sweep, and the opposition chord passing through the
+# object, a yes/no test with no gradient; validation still checks both. Grasp quality is
+# not optimised either: the baseline looks for any valid pose.
+#
+# L-BFGS-B rather than SLSQP: with the constraints folded into the penalty only box bounds
+# (joint limits) remain, which L-BFGS-B handles natively at O(n) cost per iteration, where
+# SLSQP solves a dense QP each iteration and gains nothing without general constraints.
+# The gradient is by forward differences, all 23 perturbed poses in one vectorised call:
+# cheaper than scipy's one-by-one differences, so the comparison favours the baseline.
+
+FREE_DOFS = [i for i, name in enumerate(DOF_NAMES) if not name.endswith("_dip")]
+TRANSLATION_UNIT = 0.1
+RESTARTS = 5
+MAXITER = 150
+FD_STEP = 1e-6
+FEASIBLE = 0.25   # the best restart is taken as soon as one gets this far inside the tolerances
+# A relaxed, half-open precision preshape (degrees), the centre of the random starts.
+PRESHAPE = {"index_mcp": 30, "index_pip": 35, "middle_mcp": 35, "middle_pip": 40, "ring_mcp": 40, "ring_pip": 45,
+            "little_mcp": 45, "little_pip": 50, "little_abd": 8,
+            "thumb_tr": 60, "thumb_tm": 15, "thumb_mcp": 20, "thumb_ip": 25}
+START_NOISE = math.radians(12.0)
+
+
+class Baseline:
+    def __init__(self, model, surface, grasp):
+        self.model, self.surface, self.grasp = model, surface, grasp
+        self.digits = planner.GRASPS[grasp]
+        self.contact_idx = [SEGMENTS.index(planner.contact_segment(grasp, d)) for d in self.digits]
+        self.radii = np.array([segment_radius(model, s) for s in SEGMENTS])
+        centre = np.asarray(surface.centre_of_mass)
+        reach = 0.3 / TRANSLATION_UNIT
+        self.bounds = ([tuple(model.limits[i]) for i in FREE_DOFS]
+                       + [(c / TRANSLATION_UNIT - reach, c / TRANSLATION_UNIT + reach) for c in centre]
+                       # A little beyond pi so the rotation vector never sticks at a bound.
+                       + [(-4.0, 4.0)] * 3)
+        self.lower, self.upper = np.array(self.bounds).T
+
+    def decode(self, x):
+        q = np.zeros((len(x), len(DOF_NAMES)))
+        q[:, FREE_DOFS] = x[:, :len(FREE_DOFS)]
+        q = self.model.couple_dip(q)
+        rotvec = x[:, -3:]
+        wrist = np.zeros((len(x), 4, 4))
+        wrist[:, :3, :3] = axis_angle(rotvec, np.linalg.norm(rotvec, axis=1))
+        wrist[:, :3, 3] = x[:, -6:-3] * TRANSLATION_UNIT
+        wrist[:, 3, 3] = 1.0
+        return q, wrist
+
+    def penalty(self, x):
+        """Penalties (B,) of poses x (B, 23)."""
+        model, surface = self.model, self.surface
+        q, wrist = self.decode(x)
+        pose = forward_kinematics(model, q)
+        heads = transform_points(wrist[:, None], np.stack([pose.head(s) for s in SEGMENTS], -2))
+        tails = transform_points(wrist[:, None], np.stack([pose.tail(s) for s in SEGMENTS], -2))
+        gaps, nearest = planner.segment_gaps(surface, heads, tails, self.radii)
+        contact_near = nearest[:, self.contact_idx]
+        points, normals = surface.closest(contact_near)
+        total = ((gaps[:, self.contact_idx] / planner.GAP_TOL) ** 2).sum(axis=1)
+        total += ((np.maximum(-gaps, 0.0) / planner.PENETRATION_TOL) ** 2).sum(axis=1)
+
+        pairs = planner._OVERLAP_PAIRS
+        a, b = pairs[:, 0], pairs[:, 1]
+        overlap = self.radii[a] + self.radii[b] - segment_distance(heads[:, a], tails[:, a], heads[:, b], tails[:, b])
+        total += ((np.maximum(overlap, 0.0) / planner.OVERLAP_TOL) ** 2).sum(axis=1)
+
+        opp = planner._opposition(surface, points, normals, wrist)
+        margin = math.radians(5.0)
+        for angle in (opp["thumb_angle"], opp["finger_angle"]):
+            total += (np.maximum(angle - (planner.OPPOSITION_TOL - margin), 0.0) / margin) ** 2
+
+        # The validator's pad-side test: the surface seen from the contact axis lies on the pad side.
+        pad_out = np.stack([planner._contact_frames(model, self.grasp, pose, d, 0.5)[1] for d in self.digits], 1)
+        pad_out = np.einsum("nij,ndj->ndi", wrist[:, :3, :3], pad_out)
+        toward = normalize(points - contact_near)
+        pad_angle = np.arccos(np.clip(np.einsum("ndi,ndi->nd", toward, pad_out), -1, 1))
+        total += ((np.maximum(pad_angle - (planner.PAD_CONE - margin), 0.0) / margin) ** 2).sum(axis=1)
+
+        for first, second, lo, hi in model.mcp_difference:
+            d = q[:, DOF_INDEX[f"{first}_mcp"]] - q[:, DOF_INDEX[f"{second}_mcp"]]
+            total += (np.maximum(lo + margin - d, 0.0) / margin) ** 2 + (np.maximum(d - hi + margin, 0.0) / margin) ** 2
+        return total
+
+    def value_and_gradient(self, x):
+        step = np.where(x + FD_STEP <= self.upper, FD_STEP, -FD_STEP)
+        batch = np.vstack([x, x + np.diag(step)])
+        f = self.penalty(batch)
+        return f[0], (f[1:] - f[0]) / step
+
+    def start(self, rng):
+        """A random start: the preshape with noise, any orientation, the object between thumb and index."""
+        q = np.zeros(len(DOF_NAMES))
+        for name, degrees in PRESHAPE.items():
+            q[DOF_INDEX[name]] = math.radians(degrees)
+        q = self.model.couple_dip(self.model.clamp(q + rng.uniform(-START_NOISE, START_NOISE, q.shape)))
+        pose = forward_kinematics(self.model, q)
+        aperture = (pose.fingertip("thumb") + pose.fingertip("index")) / 2
+        rotation = Rotation.random(random_state=rng)
+        translation = np.asarray(self.surface.centre_of_mass) - rotation.apply(aperture) + rng.normal(0, 0.005, 3)
+        x = np.concatenate([q[FREE_DOFS], translation / TRANSLATION_UNIT, rotation.as_rotvec()])
+        return np.clip(x, self.lower, self.upper)
+
+    def solve(self, seed):
+        """The lowest-penalty pose over the restarts, judged by the planner's own validation."""
+        rng = np.random.default_rng(seed)
+        best_x, best_f, iterations = None, np.inf, 0
+        for _ in range(RESTARTS):
+            result = minimize(self.value_and_gradient, self.start(rng), jac=True, method="L-BFGS-B",
+                              bounds=self.bounds, options={"maxiter": MAXITER})
+            iterations += result.nit
+            if result.fun < best_f:
+                best_x, best_f = result.x, result.fun
+            if best_f < FEASIBLE:
+                break
+        q, wrist = self.decode(best_x[None])
+        candidate = planner._evaluate(self.model, self.surface, self.grasp, q, wrist, MU)[0]
+        return candidate, best_f, iterations
+
+
+def run_baseline(model, surface, grasp, repeats):
+    baseline = Baseline(model, surface, grasp)
+    times, valid, penalties, iterations, failures = [], [], [], [], Counter()
+    for seed in range(repeats):
+        t0 = time.perf_counter()
+        candidate, penalty, nit = baseline.solve(seed)
+        times.append((time.perf_counter() - t0) * 1000)
+        if seed == 0:
+            seed0 = candidate
+        valid.append(candidate.valid)
+        penalties.append(float(penalty))
+        iterations.append(nit)
+        failures.update(f.split(":")[0] for f in candidate.failures)
+    return {"times_ms": times, "median_ms": statistics.median(times), "worst_ms": max(times),
+            "valid_rate": float(np.mean(valid)), "penalties": penalties, "iterations": iterations,
+            "failures": dict(failures), "seed0_valid": seed0.valid,
+            "epsilon": seed0.metrics["epsilon"], "u": seed0.metrics["u"]}
+
+
+# -- report ---------------------------------------------------------------------------------
+
+def fmt(value, spec="{:.0f}"):
+    return "-" if value is None or (isinstance(value, float) and not math.isfinite(value)) else spec.format(value)
+
+
+def mm(metres):
+    return None if metres is None else metres * 1000
+
+
+def print_table(rows):
+    header = (f"{'case':<22}{'grasp':<13}{'plan med':>9}{'worst':>7}{'valid':>7}"
+              f"{'base med':>10}{'b.valid':>8}{'ratio':>7}{'first':>7}{'eps0':>7}{'u0 mm':>7}")
+    print(header)
+    print("-" * len(header))
+    for r in rows:
+        p, b = r.get("planner", {}), r.get("baseline")
+        if "refused" in p:
+            print(f"{r['case']:<22}{r['grasp']:<13}  refused: {p['refused']}")
+            continue
+        ratio = b["median_ms"] / p["median_ms"] if b else None
+        print(f"{r['case']:<22}{r['grasp']:<13}{fmt(p['median_ms']):>9}{fmt(p['worst_ms']):>7}"
+              f"{fmt(p['valid_rate'], '{:.2f}'):>7}{fmt(b and b['median_ms']):>10}"
+              f"{fmt(b and b['valid_rate'], '{:.2f}'):>8}{fmt(ratio, '{:.1f}x'):>7}{fmt(p['first_ms']):>7}"
+              f"{fmt(p['epsilon'], '{:.3f}'):>7}{fmt(mm(p['u']), '{:.1f}'):>7}")
+
+
+def summarise(rows):
+    ran = [r for r in rows if "refused" not in r["planner"]]
+    prim = [r for r in ran if r["kind"] == "primitive"]
+    mesh = [r for r in ran if r["kind"] == "mesh"]
+    pooled = lambda rs, who, key: [x for r in rs if r.get(who) for x in r[who][key]]  # noqa: E731
+    rate = lambda rs, who: (float(np.mean([r[who]["valid_rate"] for r in rs if r.get(who)]))  # noqa: E731
+                            if any(r.get(who) for r in rs) else None)
+    s = {"planner_primitive_median_ms": statistics.median(pooled(prim, "planner", "times_ms")) if prim else None,
+         "planner_primitive_worst_case_median_ms": max((r["planner"]["median_ms"] for r in prim), default=None),
+         "planner_primitive_valid_rate": rate(prim, "planner"),
+         "planner_mesh_valid_rate": rate(mesh, "planner"),
+         "baseline_valid_rate": rate(ran, "baseline"),
+         "first_call_ms": {}, "mesh_build_ms": {}, "mesh_median_ms": {}, "growth_1k_100k": {}}
+    for r in ran:
+        s["first_call_ms"].setdefault(r["grasp"], r["planner"]["first_ms"])
+    for r in mesh:
+        s["mesh_build_ms"][f"{r['mesh']} ({r['triangles']} triangles)"] = r["mesh_build_ms"]
+        s["mesh_median_ms"][f"{r['mesh']} {r['grasp']}"] = r["planner"]["median_ms"]
+    for grasp in ("PINCH", "TRIPOD"):
+        small, large = (s["mesh_median_ms"].get(f"{m} {grasp}") for m in ("1k", "100k"))
+        if small and large:
+            s["growth_1k_100k"][grasp] = large / small
+    both = [r for r in ran if r.get("baseline")]
+    if both:
+        s["baseline_median_ms"] = statistics.median(pooled(both, "baseline", "times_ms"))
+        s["planner_median_ms_same_cases"] = statistics.median(pooled(both, "planner", "times_ms"))
+        s["baseline_over_planner"] = s["baseline_median_ms"] / s["planner_median_ms_same_cases"]
+        s["baseline_failures"] = dict(sum((Counter(r["baseline"]["failures"]) for r in both), Counter()))
+        # The baseline seeks any feasible pose, the planner ranks by quality: compare it where both
+        # found one, or speed and validity alone would flatter the baseline.
+        paired = [r for r in both if r["planner"]["seed0_valid"] and r["baseline"]["seed0_valid"]]
+        for key in ("u", "epsilon"):
+            for who in ("planner", "baseline"):
+                values = [r[who][key] for r in paired if math.isfinite(r[who][key])]
+                s[f"{who}_seed0_median_{key}"] = statistics.median(values) if values else None
+        s["quality_cases"] = len(paired)
+    return s
+
+
+def print_summary(s):
+    print()
+    for key, value in s["mesh_build_ms"].items():
+        print(f"mesh build {key}: {value:.0f} ms")
+    print("first call per grasp (includes building its opposition library): "
+          + ", ".join(f"{g} {v:.0f} ms" for g, v in s["first_call_ms"].items()))
+    print(f"planner median over primitive runs: {fmt(s['planner_primitive_median_ms'])} ms "
+          f"(slowest case median {fmt(s['planner_primitive_worst_case_median_ms'])} ms)"
+          f"   SPEC <= {SPEC_PRIMITIVE_MS:.0f} ms")
+    for grasp in ("PINCH", "TRIPOD"):
+        if f"20k {grasp}" in s["mesh_median_ms"]:
+            print(f"planner median on the 20k mesh, {grasp}: {s['mesh_median_ms'][f'20k {grasp}']:.0f} ms"
+                  f"   SPEC <= {SPEC_MESH_20K_MS:.0f} ms")
+    for grasp, growth in s["growth_1k_100k"].items():
+        print(f"growth of the planner median, 1k -> 100k triangles, {grasp}: {growth:.2f}x"
+              f"   SPEC <= {SPEC_GROWTH:.0f}x")
+    print(f"valid rate: planner primitives {fmt(s['planner_primitive_valid_rate'], '{:.2f}')}, "
+          f"planner meshes {fmt(s['planner_mesh_valid_rate'], '{:.2f}')}, "
+          f"baseline {fmt(s['baseline_valid_rate'], '{:.2f}')}")
+    if "baseline_median_ms" in s:
+        print(f"baseline median {s['baseline_median_ms']:.0f} ms vs planner {s['planner_median_ms_same_cases']:.0f} ms "
+              f"on the same cases: {s['baseline_over_planner']:.1f}x")
+        print(f"seed-0 quality where both are valid ({s['quality_cases']} cases), median: "
+              f"u planner {fmt(mm(s['planner_seed0_median_u']), '{:.1f}')} mm, "
+              f"baseline {fmt(mm(s['baseline_seed0_median_u']), '{:.1f}')} mm; "
+              f"epsilon planner {fmt(s['planner_seed0_median_epsilon'], '{:.3f}')}, "
+              f"baseline {fmt(s['baseline_seed0_median_epsilon'], '{:.3f}')}")
+        print("baseline failures (runs): " + (", ".join(f"{k} {v}" for k, v in
+                                                       sorted(s["baseline_failures"].items(), key=lambda kv: -kv[1]))
+                                              or "none"))
+
+
+def provenance():
+    def git(*args):
+        try:
+            return subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True, check=True).stdout.strip()
+        except (OSError, subprocess.CalledProcessError):
+            return None
+    # The planner is tuned often: say which version was measured.
+    status = git("status", "--porcelain", "--", "handshape_addon/solver")
+    return {"commit": git("rev-parse", "HEAD"), "solver_modified": bool(status) if status is not None else None,
+            "python": platform.python_version(), "numpy": np.__version__, "scipy": scipy.__version__,
+            "machine": platform.machine(), "cpus": os.cpu_count()}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=7, help="timed planner calls per case (seeds 0..n-1)")
+    ap.add_argument("--baseline-repeats", type=int, default=3,
+                    help="baseline runs per case (seeds 0..n-1); each is several optimisations")
+    ap.add_argument("--json", default=str(ROOT / "out" / "bench_precision.json"))
+    ap.add_argument("--quick", action="store_true", help="2 repeats, one size per shape, the 1k mesh")
+    ap.add_argument("--full", action="store_true", help="run the baseline on the meshes too")
+    args = ap.parse_args(argv)
+    repeats = 2 if args.quick else args.repeats
+    baseline_repeats = min(args.baseline_repeats, repeats)
+
+    t_start = time.perf_counter()
+    model = load_model()
+    rows = primitive_cases(args.quick) + mesh_cases(args.quick)
+    for row in rows:
+        surface = row.pop("surface")
+        row["planner"] = run_planner(model, surface, row["grasp"], repeats)
+        if "refused" not in row["planner"] and (row["kind"] == "primitive" or args.full):
+            row["baseline"] = run_baseline(model, surface, row["grasp"], baseline_repeats)
+        print(f"  {row['case']} {row['grasp']}: done ({time.perf_counter() - t_start:.0f} s)", file=sys.stderr)
+
+    print(f"planner: {repeats} timed calls per case after one warm-up; baseline: L-BFGS-B, {baseline_repeats} "
+          f"runs per case, {RESTARTS} restarts of at most {MAXITER} iterations; times in ms\n")
+    print_table(rows)
+    summary = summarise(rows)
+    print_summary(summary)
+    elapsed = time.perf_counter() - t_start
+    print(f"\ntotal {elapsed:.0f} s")
+
+    out = Path(args.json)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    config = {"repeats": repeats, "baseline_repeats": baseline_repeats, "quick": args.quick, "full": args.full,
+              "mu": MU, "centre": CENTRE, "baseline": {"method": "L-BFGS-B", "restarts": RESTARTS, "maxiter": MAXITER,
+                                                      "feasible_penalty": FEASIBLE},
+              "spec": {"primitive_median_ms": SPEC_PRIMITIVE_MS, "mesh_20k_median_ms": SPEC_MESH_20K_MS,
+                       "growth_1k_100k": SPEC_GROWTH}}
+    out.write_text(json.dumps({"config": config, "provenance": provenance(), "cases": rows, "summary": summary,
+                               "seconds": elapsed}, indent=1))
+    print(f"written {out}")
+
+
+if __name__ == "__main__":
+    main()
