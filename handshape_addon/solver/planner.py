@@ -175,7 +175,7 @@ def _opposition_pairs(surface, rng, w_min, w_max, samples=96):
     _, exit_normals = surface.closest(exits)
     width = np.linalg.norm(exits - points, axis=1)
     opposed = np.einsum("ij,ij->i", exit_normals, -normals) >= math.cos(PAIR_NORMAL_TOL)
-    ok = opposed & (width >= w_min) & (width <= w_max)
+    ok = opposed & (width >= w_min - 1e-3) & (width <= w_max + 1e-3)
     if not ok.any():
         return None
     points, normals, exits, exit_normals, width = points[ok], normals[ok], exits[ok], exit_normals[ok], width[ok]
