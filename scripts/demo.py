@@ -21,11 +21,11 @@ from handshape_addon import api, rig  # noqa: E402
 # A relaxed precision preshape: fingers curled progressively toward the little finger,
 # the thumb rolled in front of the palm toward the index pad.
 DEMO_POSE = {
-    "index_abd": -4, "index_mcp": 35, "index_pip": 45,
-    "middle_abd": 0, "middle_mcp": 42, "middle_pip": 52,
-    "ring_abd": 4, "ring_mcp": 50, "ring_pip": 60,
-    "little_abd": 10, "little_mcp": 58, "little_pip": 66,
-    "thumb_tr": 70, "thumb_tm": 25, "thumb_mcp": 25, "thumb_tw": 0, "thumb_ip": 30,
+    "index_abd": -6, "index_mcp": 25, "index_pip": 35,
+    "middle_abd": 0, "middle_mcp": 30, "middle_pip": 40,
+    "ring_abd": 5, "ring_mcp": 35, "ring_pip": 45,
+    "little_abd": 12, "little_mcp": 40, "little_pip": 50,
+    "thumb_tr": 35, "thumb_tm": 10, "thumb_mcp": 15, "thumb_tw": 0, "thumb_ip": 15,
 }
 
 
