@@ -1,0 +1,85 @@
+import math
+
+import numpy as np
+import pytest
+
+from handshape_addon.solver import capsules, load_model, planner
+from handshape_addon.solver.animation import penetration, reach_keys
+from handshape_addon.solver.surface import Box, Cylinder, Sphere
+
+CASES = [("PINCH", Cylinder([0.3, 0.05, 0.0], np.eye(3), 0.02, 0.10)),
+         ("TRIPOD", Sphere([0.3, 0.05, 0.0], 0.0225)),
+         ("LATERAL", Box([0.3, 0.05, 0.0], np.eye(3), [0.015, 0.06, 0.08]))]
+
+
+def world_capsules(model, cand):
+    heads, tails, radii = capsules(model, cand.angles)
+    w = cand.wrist
+    return heads @ w[:3, :3].T + w[:3, 3], tails @ w[:3, :3].T + w[:3, 3], radii
+
+
+def sampled_gaps(surface, heads, tails, radii, n=201):
+    t = np.linspace(0, 1, n)
+    pts = heads[:, None] + (tails - heads)[:, None] * t[:, None]
+    return surface.sdf(pts).min(axis=1) - radii
+
+
+@pytest.mark.parametrize("side", ["RIGHT", "LEFT"])
+@pytest.mark.parametrize("grasp, surface", CASES)
+def test_best_grasp_satisfies_the_constraints_independently(side, grasp, surface):
+    model = load_model(side=side)
+    result = planner.plan(model, surface, grasp)
+    assert result.valid, result.reason
+    cand = result.best
+    heads, tails, radii = world_capsules(model, cand)
+    gaps = sampled_gaps(surface, heads, tails, radii)  # dense sampling, not the planner's own
+    assert gaps.min() >= -planner.PENETRATION_TOL - 1e-4
+    for c in cand.contacts:
+        i = planner._SEG_INDEX[c.segment]
+        assert abs(gaps[i]) <= planner.GAP_TOL + 1e-4
+    assert model.within_limits(cand.angles) and model.mcp_inequalities_hold(cand.angles)
+    np.testing.assert_allclose(model.couple_dip(cand.angles), cand.angles, atol=1e-12)
+    pts = np.array([c.point for c in cand.contacts])
+    n = np.array([c.normal for c in cand.contacts])
+    line = pts[1:].mean(axis=0) - pts[0]
+    line /= np.linalg.norm(line)
+    assert math.degrees(math.acos(np.clip(line @ -n[0], -1, 1))) <= 20.0 + 1e-6
+    # Ranked: valid first, then epsilon (pinch and lateral: two contacts, epsilon 0).
+    eps = [c.metrics["epsilon"] for c in result.candidates if c.valid and np.isfinite(c.metrics["epsilon"])]
+    assert eps == sorted(eps, reverse=True)
+
+
+def test_deterministic_for_a_seed():
+    model = load_model()
+    grasp, surface = CASES[1]
+    a, b = planner.plan(model, surface, grasp, seed=3), planner.plan(model, surface, grasp, seed=3)
+    np.testing.assert_array_equal(a.best.angles, b.best.angles)
+    np.testing.assert_array_equal(a.best.wrist, b.best.wrist)
+
+
+def test_size_limits_are_reported_in_cm():
+    model = load_model()
+    lo, hi = planner.aperture_limits(model, "PINCH")
+    with pytest.raises(planner.PlanningError, match=rf"too large for a pinch grasp: it is 30\.0 cm .* at most {hi * 100:.1f} cm"):
+        planner.plan(model, Box([0.5, 0, 0], np.eye(3), [0.3, 0.3, 0.3]), "PINCH")
+    with pytest.raises(planner.PlanningError, match="too small for a lateral grasp"):
+        planner.plan(model, Sphere([0.3, 0, 0], 0.002), "LATERAL")
+    with pytest.raises(planner.PlanningError, match="unknown grasp type 'WRAPX'"):
+        planner.plan(model, CASES[0][1], "WRAPX")
+
+
+def test_centroid_ranking_orders_by_u():
+    model = load_model()
+    result = planner.plan(model, CASES[1][1], "TRIPOD", ranking="CENTROID", candidates=6)
+    u = [c.metrics["u"] for c in result.candidates if c.valid]
+    assert u == sorted(u)
+
+
+def test_reach_keys_stay_out_of_the_object():
+    model = load_model()
+    grasp, surface = CASES[0]
+    cand = planner.plan(model, surface, grasp).best
+    keys, worst = reach_keys(model, surface, cand.angles, cand.open_angles, cand.wrist, cand.approach,
+                             cand.standoff, 1, 40)
+    assert worst <= 2e-3 and [k.frame for k in keys] == sorted({k.frame for k in keys})
+    assert penetration(model, surface, cand.angles[None], cand.wrist[None])[0] <= planner.PENETRATION_TOL + 1e-4
