@@ -66,4 +66,11 @@ def channels_of(hand, bone_names):
     return out
 
 
-
+def set_interpolation(obj, data_paths, frame_start, frame_end, interpolation):
+    """Set the interpolation of the given channels' keys within the frame range."""
+    wanted = set(data_paths)
+    for fc in action_fcurves(obj):
+        if (fc.data_path, fc.array_index) in wanted:
+            for k in fc.keyframe_points:
+                if frame_start - 1e-6 <= k.co.x <= frame_end + 1e-6:
+                    k.interpolation = interpolation

@@ -11,8 +11,7 @@ from __future__ import annotations
 import bpy
 import numpy as np
 
-from .solver.mesh_surface import MeshSurface
-from .solver.surface import Box, Cylinder, Sphere
+from .solver.surface import Box, Cylinder, Sphere, Surface
 
 
 class TargetError(ValueError):
@@ -100,10 +99,9 @@ def surface_for(hand, target, depsgraph=None):
         raise TargetError(f"Target '{target.name}' has no faces: Calculate needs a closed surface")
     if not np.isfinite(verts).all():
         raise TargetError(f"Target '{target.name}' has vertices with NaN or infinite coordinates: fix the mesh")
-    try:
-        surface = MeshSurface(verts, tris)
-    except ValueError as exc:
-        raise TargetError(f"Target '{target.name}': {exc}") from None
+    surface = BVHSurface(verts, tris)
+    if surface.area <= 0:
+        raise TargetError(f"Target '{target.name}' has only faces of zero area")
     if abs(surface.volume) < 1e-6 * surface.torque_scale ** 3 or surface.extents[-1] < 1e-5:
         raise TargetError(f"Target '{target.name}' encloses no volume (flat or open): it needs a closed solid")
     return surface
@@ -115,3 +113,104 @@ def hand_scale_ok(hand):
     return bool(np.ptp(s) <= 1e-4 * s.max()), float(s.mean())
 
 
+
+
+class BVHSurface(Surface):
+    """A closed triangle mesh answered by Blender's BVH tree: exact closest points in C.
+
+    Inside/outside comes from the face normal at the closest point; where that is
+    ambiguous (the point sees the face edge-on, near an edge or a vertex), a vote of three
+    rays counting crossings decides. Mass properties come from numpy.
+    """
+
+    kind = "MESH"
+    _RAYS = ((0.3141, 0.5926, 0.7416), (-0.7071, 0.1234, 0.5678), (0.2, -0.9, -0.3))
+
+    def __init__(self, vertices, triangles):
+        from mathutils import Vector
+        from mathutils.bvhtree import BVHTree
+        v, f = np.asarray(vertices, float), np.asarray(triangles, np.int64)
+        corners = v[f]
+        cross = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+        area2 = np.linalg.norm(cross, axis=1)
+        keep = area2 > 1e-14 * max(float(np.ptp(v, axis=0).max()), 1e-9) ** 2
+        corners, cross, area2, f = corners[keep], cross[keep], area2[keep], f[keep]
+        origin = v.mean(axis=0)
+        rel = corners - origin
+        tetra = np.einsum("ij,ij->i", rel[:, 0], np.cross(rel[:, 1], rel[:, 2])) / 6.0
+        self.volume = float(tetra.sum())
+        if self.volume < 0:  # inside-out (a mirroring transform): flip so normals point out
+            f, corners, rel, cross, tetra, self.volume = f[:, ::-1], corners[:, ::-1], rel[:, ::-1], -cross, -tetra, \
+                -self.volume
+        self.face_normals = cross / area2[:, None]
+        self.face_areas = area2 / 2
+        self.area = float(self.face_areas.sum())
+        edges = np.sort(f[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+        _, uses = np.unique(edges[:, 0] * len(v) + edges[:, 1], return_counts=True)
+        self.holes = int((uses == 1).sum())
+        self.closed = self.holes == 0 and not (uses > 2).any()
+        self._corners = corners
+        if self.closed and self.volume > 0:
+            self.centre_of_mass = origin + (tetra[:, None] * rel.sum(axis=1)).sum(axis=0) / (4 * self.volume)
+        else:
+            self.centre_of_mass = (self.face_areas[:, None] * corners.sum(axis=1)).sum(axis=0) / (3 * self.area)
+        used = v[np.unique(f)]
+        self.torque_scale = float(np.linalg.norm(used - self.centre_of_mass, axis=1).max())
+        centred = used - used.mean(axis=0)
+        _, axes = np.linalg.eigh(centred.T @ centred)
+        self.extents = np.sort(np.ptp(centred @ axes, axis=0))[::-1]
+        self._tree = BVHTree.FromPolygons([tuple(p) for p in v], [tuple(t) for t in f.tolist()], all_triangles=True)
+        self._vector = Vector
+        self._rays = [Vector(d).normalized() for d in self._RAYS]
+
+    def _nearest(self, points):
+        p = np.asarray(points, float)
+        flat = p.reshape(-1, 3)
+        loc = np.empty_like(flat)
+        nrm = np.empty_like(flat)
+        find = self._tree.find_nearest
+        vec = self._vector
+        for i, q in enumerate(flat):
+            l_, n_, _, _ = find(vec(q))
+            loc[i], nrm[i] = l_, n_
+        return p, loc.reshape(p.shape), nrm.reshape(p.shape)
+
+    def closest(self, points):
+        _, loc, nrm = self._nearest(points)
+        return loc, nrm
+
+    def _inside_by_rays(self, point):
+        votes = 0
+        ray_cast = self._tree.ray_cast
+        for d in self._rays:
+            hits, origin = 0, self._vector(point)
+            for _ in range(256):
+                hit = ray_cast(origin, d)[0]
+                if hit is None:
+                    break
+                hits += 1
+                origin = hit + d * 1e-6
+            votes += hits % 2
+        return votes >= 2
+
+    def sdf(self, points):
+        p, loc, nrm = self._nearest(points)
+        v = p - loc
+        dist = np.linalg.norm(v, axis=-1)
+        along = np.einsum("...i,...i", v, nrm)
+        sign = np.where(along >= 0, 1.0, -1.0)
+        unsure = (np.abs(along) < 0.3 * dist) & (dist > 1e-7)
+        if unsure.any():
+            flat_sign, flat_p = sign.reshape(-1), p.reshape(-1, 3)
+            for i in np.flatnonzero(unsure.reshape(-1)):
+                flat_sign[i] = -1.0 if self._inside_by_rays(flat_p[i]) else 1.0
+            sign = flat_sign.reshape(sign.shape)
+        return sign * dist
+
+    def sample(self, n, rng):
+        tri = rng.choice(len(self.face_areas), size=n, p=self.face_areas / self.area)
+        r1, r2 = rng.random(n), rng.random(n)
+        s = np.sqrt(r1)
+        c = self._corners[tri]
+        pts = (1 - s)[:, None] * c[:, 0] + (s * (1 - r2))[:, None] * c[:, 1] + (s * r2)[:, None] * c[:, 2]
+        return pts, self.face_normals[tri]

@@ -47,6 +47,10 @@ def _validated(vertices, triangles):
     return vertices, triangles.astype(np.intp)
 
 
+def _count(n, noun):
+    return f"{n} {noun}" if n == 1 else f"{n} {noun}s"
+
+
 def _z_order(points):
     """An order of points (n, 3) along a Morton curve: queries near each other in space then run
     together, and the trees' and triangles' rows they read stay in cache."""
@@ -170,16 +174,18 @@ class _BoxTree:
 class MeshSurface(Surface):
     """A triangle mesh in world coordinates, meant to be closed and consistently wound.
 
-    `closed` (every edge shared by exactly two triangles), `holes` (boundary edges) and
-    `warnings` report what was found. Vertices at identical positions are merged first, so a
-    mesh split along seams still counts as closed. Open or non-manifold meshes still answer
-    every query by the same pseudo-normal rule, but their inside/outside is only meaningful
-    away from the holes, and their `volume` is measured from the vertex mean.
+    Besides the Surface interface it keeps `vertices` (coincident ones merged, so a mesh split
+    along seams still counts as closed), `triangles` (zero-area ones dropped, wound outward),
+    `face_normals`, `face_areas`, `area`, `volume`, `bounds` (lowest and highest corner), and
+    for the caller to pass on: `closed` (every edge shared by exactly two triangles), `holes`
+    (boundary edges) and `warnings`. Open or non-manifold meshes still answer every query by
+    the same pseudo-normal rule, but their inside/outside means little near the holes, and
+    their volume is measured from the vertex mean.
     """
 
     kind = "MESH"
 
-    def __init__(self, vertices, triangles, neighbours=16):
+    def __init__(self, vertices, triangles, neighbours=8):
         from scipy.spatial import cKDTree
 
         vertices, triangles = _validated(vertices, triangles)
@@ -196,7 +202,7 @@ class MeshSurface(Surface):
         if not keep.any():
             raise ValueError("every triangle of the mesh has zero area")
         if not keep.all():
-            self.warnings.append(f"dropped {np.count_nonzero(~keep)} zero-area triangles")
+            self.warnings.append(f"dropped {_count(np.count_nonzero(~keep), 'zero-area triangle')}")
             triangles, corners, cross, double_area = triangles[keep], corners[keep], cross[keep], double_area[keep]
 
         used = vertices[np.unique(triangles)]
@@ -219,7 +225,8 @@ class MeshSurface(Surface):
 
         if self.closed and self.volume > 1e-9 * diagonal ** 3:
             # Each triangle closes a tetrahedron with the origin; their centroids weighted by volume.
-            self.centre_of_mass = origin + (tetra_volumes[:, None] * relative.sum(axis=1)).sum(axis=0) / (4 * self.volume)
+            tetra_centroids = relative.sum(axis=1) / 4
+            self.centre_of_mass = origin + (tetra_volumes[:, None] * tetra_centroids).sum(axis=0) / self.volume
         else:
             self.centre_of_mass = (self.face_areas[:, None] * corners.sum(axis=1)).sum(axis=0) / (3 * self.area)
         self.torque_scale = float(np.linalg.norm(used - self.centre_of_mass, axis=1).max())
@@ -257,15 +264,15 @@ class MeshSurface(Surface):
         non_manifold = int(np.count_nonzero(uses > 2))
         self.closed = self.holes == 0 and non_manifold == 0
         if self.holes:
-            self.warnings.append(f"the mesh is open: {self.holes} boundary edges")
+            self.warnings.append(f"the mesh is open: {_count(self.holes, 'boundary edge')}")
         if non_manifold:
-            self.warnings.append(f"{non_manifold} edges are shared by more than two triangles")
+            self.warnings.append(f"{_count(non_manifold, 'edge')} shared by more than two triangles")
         shared_by_two = uses[edge_id] == 2
         keys = directed[shared_by_two, 0] * n_vertices + directed[shared_by_two, 1]
         same_way = len(keys) - len(np.unique(keys))
         if same_way:
-            self.warnings.append(f"{same_way} edges run the same way in both of their triangles: the winding is "
-                                 "inconsistent, so inside and outside are unreliable near them")
+            self.warnings.append(f"{_count(same_way, 'edge')} with the same direction in both triangles: the winding "
+                                 "is inconsistent, so inside and outside are unreliable near them")
         return edge_id.reshape(-1, 3)
 
     def _pseudo_normals(self, corners, edge_of_triangle):

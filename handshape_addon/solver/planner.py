@@ -835,7 +835,6 @@ def _evaluate(model, surface, grasp, q, wrist, mu, scored=5, search_surface=None
     within = model.within_limits(q)
     coupled = np.all(np.abs(model.couple_dip(q) - q) < 1e-9, axis=-1)
     mcp_ok = model.mcp_inequalities_hold(q)
-    q_open, approach, standoff, approach_ok = _approach(model, search_surface or surface, grasp, q, wrist)
     opp = _opposition(surface, points, normals, wrist)
     u = np.linalg.norm(points.mean(axis=1) - surface.centre_of_mass, axis=1)
 
@@ -856,8 +855,6 @@ def _evaluate(model, surface, grasp, q, wrist, mu, scored=5, search_surface=None
         worst_opp = max(opp["thumb_angle"][k], opp["finger_angle"][k])
         if not opp["crosses"][k] or worst_opp > OPPOSITION_TOL:
             failures.append(f"opposition: {math.degrees(worst_opp):.0f} deg")
-        if not approach_ok[k]:
-            failures.append("approach: no clear path for the open hand")
         contacts = [Contact(d, SEGMENTS[i], points[k, j], normals[k, j], float(contact_gap[k, j]))
                     for j, (d, i) in enumerate(zip(digits, contact_idx))]
         metrics = {
@@ -870,8 +867,31 @@ def _evaluate(model, surface, grasp, q, wrist, mu, scored=5, search_surface=None
             "finger_opposition_deg": math.degrees(opp["finger_angle"][k]),
             "thesis_opposition_error_mm": float(opp["thesis_error"][k] * 1000),
         }
-        results.append(GraspCandidate(q[k].copy(), wrist[k].copy(), q_open[k], approach[k], float(standoff),
+        results.append(GraspCandidate(q[k].copy(), wrist[k].copy(), q[k].copy(), np.zeros(3), 0.0,
                                       contacts, metrics, not failures, failures))
+    # The approach sweeps the open hand along several directions, many poses per candidate:
+    # only for candidates that pass everything else, best u first, until enough are clear.
+    order = sorted((k for k, c in enumerate(results) if c.valid), key=lambda k: results[k].metrics["u"])
+    clear = []
+    for start in range(0, len(order), scored):
+        batch = np.array(order[start:start + scored])
+        q_open, approach, standoff, ok = _approach(model, search_surface or surface, grasp, q[batch], wrist[batch])
+        for j, k in enumerate(batch):
+            c = results[k]
+            c.open_angles, c.approach, c.standoff = q_open[j], approach[j], float(standoff)
+            if ok[j]:
+                clear.append(c)
+            else:
+                c.valid = False
+                c.failures.append("approach: no clear path for the open hand")
+        if len(clear) >= scored:
+            break
+    cleared = {id(c) for c in clear}
+    for k in order:
+        if results[k].valid and id(results[k]) not in cleared:
+            # Never checked: not proven approachable, so not offered as valid.
+            results[k].valid = False
+            results[k].failures.append("approach: not checked (enough approachable candidates)")
     # The wrench-space measure needs a convex hull per candidate: only for the best valid
     # ones by u (and the best invalid one, for the report).
     valid = sorted((c for c in results if c.valid), key=lambda c: c.metrics["u"])[:scored]

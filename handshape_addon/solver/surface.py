@@ -277,7 +277,7 @@ class PointCloudProxy(Surface):
 
     def _nearest(self, points):
         p = np.asarray(points, float)
-        _, i = self.tree.query(p.reshape(-1, 3), workers=-1)
+        _, i = self.tree.query(p.reshape(-1, 3))
         return p, i.reshape(p.shape[:-1])
 
     def sdf(self, points):
