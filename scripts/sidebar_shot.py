@@ -1,0 +1,44 @@
+"""Startup script for ../shared/tools/real-blender.sh shot: a hand grasping a cylinder, the sidebar
+on the Handshape tab (clicked with xdotool: tabs have no API). Used for docs/sidebar.png:
+
+    ../shared/tools/real-blender.sh shot scripts/sidebar_shot.py docs/sidebar.png 28
+"""
+import sys
+sys.path.insert(0, "/project")
+import bpy
+import handshape_addon
+handshape_addon.register()
+from handshape_addon import api
+
+
+def setup():
+    for o in list(bpy.data.objects):
+        if o.name == "Cube":
+            bpy.data.objects.remove(o)
+    hand = api.add_hand()
+    api.add_object(shape="CYLINDER", dimensions=(0.04, 0.04, 0.10), location=(0.3, 0.05, 0.0))
+    api.calculate(hand, bpy.context.scene.handshape.target, "TRIPOD")
+    for window in bpy.context.window_manager.windows:
+        for area in window.screen.areas:
+            if area.type == "VIEW_3D":
+                space = area.spaces.active
+                space.show_region_ui = True
+                space.shading.type = "SOLID"
+                space.shading.color_type = "MATERIAL"
+                with bpy.context.temp_override(window=window, area=area):
+                    space.region_3d.view_location = (0.3, 0.05, 0.0)
+                    space.region_3d.view_distance = 0.45
+    print("HANDSHAPE SHOT READY", flush=True)
+    bpy.app.timers.register(click_tab, first_interval=9.0)
+    return None
+
+
+def click_tab():
+    import subprocess
+    # The sidebar's tabs have no API: click the "Handshape" tab like a user would.
+    subprocess.call(["xdotool", "mousemove", "1307", "262", "sleep", "0.5", "mousedown", "1", "sleep", "0.2", "mouseup", "1"])
+    print("HANDSHAPE TAB CLICKED", flush=True)
+    return None
+
+
+bpy.app.timers.register(setup, first_interval=3.0)
