@@ -155,6 +155,7 @@ class BVHSurface(Surface):
         else:
             self.centre_of_mass = (self.face_areas[:, None] * corners.sum(axis=1)).sum(axis=0) / (3 * self.area)
         used = v[np.unique(f)]
+        self.bounds = (used.min(axis=0), used.max(axis=0))
         self.torque_scale = float(np.linalg.norm(used - self.centre_of_mass, axis=1).max())
         centred = used - used.mean(axis=0)
         _, axes = np.linalg.eigh(centred.T @ centred)

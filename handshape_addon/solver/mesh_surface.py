@@ -2,11 +2,12 @@
 
 The nearest triangle to a query is exact, never approximate. A k-d tree over the triangle
 centroids gives k candidates, each measured exactly. A triangle whose centroid is D away can
-be no closer than D - R (R: the largest centroid-to-corner distance), so beyond the k-th
-centroid nothing can beat the best candidate once D_k - R reaches it. Queries where it does
-not (far from the surface, or deep inside, where many triangles are almost equally near)
-descend a hierarchy of oriented boxes instead, opening only the boxes nearer than the best
-candidate: thin boxes hug the surface, so they open few.
+be no closer than D - R (R: the largest centroid-to-corner distance), so once the k-th
+centroid's D_k - R reaches the best candidate's distance, nothing else can beat it. Where it
+does not (a query more than a triangle or so from the surface), a search for a ball of
+radius best + R would take every triangle whose centroid lies in it, hundreds when the query
+is far or deep inside; instead a hierarchy of oriented boxes opens only the boxes nearer than
+the best candidate, and as boxes hug the surface those are few.
 
 Inside/outside comes from the angle-weighted pseudo-normal of the closest feature (face,
 edge or vertex; Bærentzen & Aanæs 2005): for a closed, consistently wound mesh the sign of
@@ -135,7 +136,7 @@ class _BoxTree:
     def _box_squared_distances(self, points, node):
         box = np.take(self._boxes, node, axis=1)
         offset = points - box[0:3]
-        excess = np.abs(np.stack([np.einsum("ij,ij->j", box[3 + 3 * k:6 + 3 * k], offset) for k in range(3)]))
+        excess = np.abs(np.einsum("kij,ij->kj", box[3:12].reshape(3, 3, -1), offset))
         excess -= box[12:15]
         np.maximum(excess, 0.0, out=excess)
         return np.einsum("ij,ij->j", excess, excess)
@@ -349,7 +350,7 @@ class MeshSurface(Surface):
 
     def _nearest_triangles(self, points):
         """The exactly nearest triangle to each of points (n, 3)."""
-        centroid_distance, triangle = self._tree.query(points, k=self._neighbours, workers=-1)
+        centroid_distance, triangle = self._tree.query(points, k=self._neighbours)
         centroid_distance, triangle = centroid_distance.reshape(len(points), -1), triangle.reshape(len(points), -1)
         points = np.ascontiguousarray(points.T)
         squared = self._squared_distances(np.repeat(points, self._neighbours, axis=1), triangle.ravel())

@@ -589,7 +589,7 @@ def _refine(model, surface, grasp, c, exact):
             elif len(digits) == 2:
                 _solve_finger(model, grasp, digit, q, inv, target, normal, s, surface=measure, wrist=wrist)
             else:
-                _settle_finger(model, measure, q, wrist, digit)
+                _settle_finger(model, surface, q, wrist, digit, exact=exact if step == 2 else None)
     _place_idle_fingers(model, surface, grasp, q, wrist)
     return q
 
@@ -619,7 +619,7 @@ def _close_finger(model, surface, q, wrist, finger, previous=None):
     q[found, cols[3]] = model.dip_per_pip * best[found, 1]
 
 
-def _settle_finger(model, surface, q, wrist, finger, span=math.radians(8), steps=10):
+def _settle_finger(model, surface, q, wrist, finger, span=math.radians(8), steps=10, exact=None):
     """Bisect a finger's MCP flexion (its abduction and PIP kept) until the distal skin touches.
 
     Keeping the abduction keeps the clearance to the neighbours that the closing found.
@@ -629,23 +629,28 @@ def _settle_finger(model, surface, q, wrist, finger, span=math.radians(8), steps
     lo_lim, hi_lim = model.limits[col]
     seg = f"{finger}_distal"
 
-    def gap(mcp):
+    def gap(mcp, measure):
         trial = q.copy()
         trial[:, col] = mcp
         heads, tails = _finger_world_segments(model, finger, trial, wrist)
         t = np.linspace(0, 1, SAMPLES_PER_SEGMENT)
         pts = heads[:, 2, None] + (tails - heads)[:, 2, None] * t[:, None]
-        return surface.sdf(pts).min(axis=-1) - segment_radius(model, seg)
+        return measure.sdf(pts).min(axis=-1) - segment_radius(model, seg)
 
-    lo = np.clip(q[:, col] - span, lo_lim, hi_lim)   # less flexed: farther from the surface
-    hi = np.clip(q[:, col] + span, lo_lim, hi_lim)
-    g_lo, g_hi = gap(lo), gap(hi)
-    bracketed = (g_lo >= 0) & (g_hi <= 0)
-    for _ in range(steps):
-        mid = (lo + hi) / 2
-        g = gap(mid)
-        lo, hi = np.where(g >= 0, mid, lo), np.where(g >= 0, hi, mid)
-    q[bracketed, col] = ((lo + hi) / 2)[bracketed]
+    def bisect(measure, lo, hi, steps):
+        g_lo, g_hi = gap(lo, measure), gap(hi, measure)
+        bracketed = (g_lo >= 0) & (g_hi <= 0)
+        for _ in range(steps):
+            mid = (lo + hi) / 2
+            g = gap(mid, measure)
+            lo, hi = np.where(g >= 0, mid, lo), np.where(g >= 0, hi, mid)
+        q[bracketed, col] = ((lo + hi) / 2)[bracketed]
+
+    bisect(surface, np.clip(q[:, col] - span, lo_lim, hi_lim), np.clip(q[:, col] + span, lo_lim, hi_lim), steps)
+    if exact is not None:
+        # The search surface is close, not exact: finish on the exact one in a narrow bracket.
+        fine = math.radians(0.6)
+        bisect(exact, np.clip(q[:, col] - fine, lo_lim, hi_lim), np.clip(q[:, col] + fine, lo_lim, hi_lim), 5)
 
 
 def _finger_world_segments(model, finger, q, wrist):

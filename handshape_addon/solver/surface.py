@@ -297,11 +297,82 @@ class PointCloudProxy(Surface):
         return self.exact.sample(n, rng)
 
 
-def proxy_for(surface: Surface, spacing=1.5e-3, max_points=60000):
+def proxy_for(surface: Surface):
     """The fast search stand-in of a surface: itself when its queries are already cheap."""
     if surface.kind != "MESH":
         return surface
-    area = float(np.sum(surface.face_areas))
-    n = int(np.clip(area / spacing ** 2, 4000, max_points))
-    points, normals = surface.sample(n, np.random.default_rng(12345))
-    return PointCloudProxy(surface, points, normals, np.sqrt(area / n) if area > 0 else spacing)
+    return GridProxy(surface)
+
+
+class GridProxy(Surface):
+    """The fast search stand-in of a mesh: its signed distance on a voxel grid, trilinear.
+
+    Built once per plan. Oriented surface samples (spaced well under a voxel) mark the
+    surface voxels; nodes within a few voxels of them take the signed distance to the
+    nearest sample's tangent plane (accurate to a fraction of a millimetre), farther
+    nodes the Euclidean distance transform of the surface voxels, signed by filling the
+    closed shell. Outside the grid the distance grows with the distance to the grid.
+    """
+
+    kind = "PROXY"
+
+    def __init__(self, exact: Surface, margin=0.03, max_nodes=100, voxel=2e-3):
+        from scipy import ndimage
+        from scipy.spatial import cKDTree
+        self.exact = exact
+        self.centre_of_mass, self.torque_scale, self.extents = exact.centre_of_mass, exact.torque_scale, exact.extents
+        area = float(np.sum(exact.face_areas))
+        lo, hi = exact.bounds
+        lo, hi = np.asarray(lo) - margin, np.asarray(hi) + margin
+        self.voxel = max(voxel, float((hi - lo).max()) / max_nodes)
+        self.lo = lo
+        self.shape = np.ceil((hi - lo) / self.voxel).astype(int) + 1
+        n = int(np.clip(area / (0.5 * self.voxel) ** 2, 2000, 400000))
+        points, normals = exact.sample(n, np.random.default_rng(12345))
+        cells = np.clip(np.round((points - lo) / self.voxel).astype(int), 0, self.shape - 1)
+        shell = np.zeros(self.shape, bool)
+        shell[tuple(cells.T)] = True
+        shell = ndimage.binary_dilation(shell)
+        inside = ndimage.binary_fill_holes(shell) & ~shell
+        voxels_away = ndimage.distance_transform_edt(~shell)
+        far = voxels_away * self.voxel
+        grid = np.where(inside, -far, far)
+        band = voxels_away <= 3
+        nodes = np.argwhere(band)
+        xyz = lo + nodes * self.voxel
+        tree = cKDTree(points)
+        _, i = tree.query(xyz)
+        grid[tuple(nodes.T)] = np.einsum("ij,ij->i", xyz - points[i], normals[i])
+        self.grid = grid
+
+    def _interpolate(self, points):
+        p = np.asarray(points, float)
+        f = (p - self.lo) / self.voxel
+        top = self.shape - 1
+        fc = np.clip(f, 0, top - 1e-9)
+        outside = np.linalg.norm((f - fc) * self.voxel, axis=-1)
+        i = np.floor(fc).astype(int)
+        t = fc - i
+        g = self.grid
+        x0, y0, z0 = i[..., 0], i[..., 1], i[..., 2]
+        x1, y1, z1 = np.minimum(x0 + 1, top[0]), np.minimum(y0 + 1, top[1]), np.minimum(z0 + 1, top[2])
+        tx, ty, tz = t[..., 0], t[..., 1], t[..., 2]
+        c00 = g[x0, y0, z0] * (1 - tx) + g[x1, y0, z0] * tx
+        c10 = g[x0, y1, z0] * (1 - tx) + g[x1, y1, z0] * tx
+        c01 = g[x0, y0, z1] * (1 - tx) + g[x1, y0, z1] * tx
+        c11 = g[x0, y1, z1] * (1 - tx) + g[x1, y1, z1] * tx
+        value = (c00 * (1 - ty) + c10 * ty) * (1 - tz) + (c01 * (1 - ty) + c11 * ty) * tz
+        return value + outside
+
+    def sdf(self, points):
+        return self._interpolate(points)
+
+    def closest(self, points):
+        p = np.asarray(points, float)
+        h = 0.5 * self.voxel
+        grad = np.stack([self._interpolate(p + h * e) - self._interpolate(p - h * e) for e in np.eye(3)], axis=-1)
+        n = grad / np.maximum(np.linalg.norm(grad, axis=-1, keepdims=True), 1e-12)
+        return p - self._interpolate(p)[..., None] * n, n
+
+    def sample(self, n, rng):
+        return self.exact.sample(n, rng)

@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from handshape_addon.solver import mesh_surface
 from handshape_addon.solver.mesh_surface import MeshSurface
 from handshape_addon.solver.surface import Box, Cylinder, Sphere
 
@@ -101,7 +102,7 @@ def _keep_nearer(points, candidates, best_distance, best_point):
 
 def crossings_inside(points, corners):
     """Inside by the parity of a ray's crossings (Möller-Trumbore), independent of any normal."""
-    direction = np.array([0.5773, 0.5774, 0.5775])
+    direction = np.array([0.5773, 0.5774, 0.5775])  # along no edge or face of these meshes
     a, ab, ac = corners[:, 0], corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]
     pvec = np.cross(direction, ac)
     det = np.einsum("fi,fi->f", ab, pvec)
@@ -119,13 +120,12 @@ def random_rotation(seed):
 
 
 def points_near_box_features(rng, half, count):
-    """Points a millimetre or less from random corners and edge points, inside and outside."""
-    signs = rng.choice([-1.0, 1.0], size=(count, 3))
-    on_edges = signs * half
-    free_axis = rng.integers(0, 3, count)
-    on_edges[np.arange(count), free_axis] = rng.uniform(-1, 1, count) * half[free_axis]
-    on_edges[: count // 2] = signs[: count // 2] * half
-    return on_edges + rng.normal(scale=1e-3, size=(count, 3))
+    """Points about a millimetre from random corners (first half) and edge points (second half)."""
+    features = rng.choice([-1.0, 1.0], size=(count, 3)) * half
+    on_edge = np.arange(count) >= count // 2
+    free_axis = rng.integers(0, 3, count)[on_edge]
+    features[np.flatnonzero(on_edge), free_axis] = rng.uniform(-1, 1, on_edge.sum()) * half[free_axis]
+    return features + rng.normal(scale=1e-3, size=(count, 3))
 
 
 def test_box_mesh_matches_analytic_box():
@@ -164,7 +164,8 @@ def test_sphere_mesh_is_within_its_tessellation_error():
     assert np.abs(mesh.sdf(points) - sphere.sdf(points)).max() <= tessellation + 1e-15
     assert 4 / 3 * np.pi * (radius - tessellation) ** 3 < mesh.volume < 4 / 3 * np.pi * radius ** 3
     np.testing.assert_allclose(mesh.centre_of_mass, 0, atol=1e-15)
-    np.testing.assert_allclose(mesh.extents, 2 * radius, rtol=2e-3)
+    # Across the rings' symmetry the principal axes may miss the vertices by half a segment.
+    np.testing.assert_allclose(mesh.extents, 2 * radius, rtol=1 - np.cos(np.pi / 48) + 1e-12)
 
 
 def test_capped_cylinder_mesh_is_within_its_tessellation_error():
@@ -191,7 +192,8 @@ def test_torus_inside_and_outside_match_the_analytic_torus():
     clear = np.abs(exact) > 1e-3
     assert np.count_nonzero(exact[clear] < 0) > 500  # the test means something inside the tube
     assert np.array_equal(mesh.inside(points[clear]), exact[clear] < 0)
-    assert np.abs(mesh.sdf(points) - exact).max() < 2e-4  # two sagittas: tube and ring
+    sagittas = minor * (1 - np.cos(np.pi / 48)) + (major + minor) * (1 - np.cos(np.pi / 96))
+    assert np.abs(mesh.sdf(points) - exact).max() < 2 * sagittas
     # The hole: the centre is outside, at the inner equator's distance.
     assert mesh.sdf(np.zeros(3)) == pytest.approx(major - minor, rel=1e-3)
     np.testing.assert_allclose(mesh.centre_of_mass, 0, atol=1e-15)
@@ -245,7 +247,21 @@ def test_coincident_vertices_are_merged_and_degenerate_triangles_dropped():
     sliver = [[0, 1, 1]]
     mesh = MeshSurface(split, np.vstack([np.arange(len(split)).reshape(-1, 3), sliver]))
     assert mesh.closed and len(mesh.vertices) == 8 and len(mesh.triangles) == 12
-    assert mesh.warnings == ["dropped 1 zero-area triangles"]
+    assert mesh.warnings == ["dropped 1 zero-area triangle"]
+
+
+def test_inconsistent_winding_and_non_manifold_edges_are_reported():
+    vertices, triangles = box_mesh(np.ones(3))
+    triangles[0] = triangles[0, ::-1]
+    mesh = MeshSurface(vertices, triangles)
+    assert mesh.closed and any("3 edges with the same direction" in w for w in mesh.warnings)
+    # Two tetrahedra sharing one edge: that edge has four triangles.
+    tetrahedron = np.array([[0, 2, 1], [0, 1, 3], [1, 2, 3], [0, 3, 2]])
+    vertices = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [0, -1, 0], [0, 0, -1]], float)
+    second = np.array([0, 1, 4, 5])[np.array([[0, 1, 2], [0, 3, 1], [1, 3, 2], [0, 2, 3]])]
+    mesh = MeshSurface(vertices, np.vstack([tetrahedron, second]))
+    assert not mesh.closed and mesh.holes == 0
+    assert any("1 edge shared by more than two triangles" in w for w in mesh.warnings)
 
 
 @pytest.mark.parametrize("vertices, triangles, message", [
@@ -285,6 +301,19 @@ def test_closest_is_exact_against_brute_force(shape):
     sdf = mesh.sdf(points)
     np.testing.assert_allclose(np.abs(sdf), want_distance, atol=1e-13)
     assert np.array_equal(sdf < 0, crossings_inside(points, corners))
+
+
+def test_small_blocks_and_chunks_give_the_same_answers(monkeypatch):
+    rng = np.random.default_rng(12)
+    vertices, triangles = uv_sphere(16, 30)
+    mesh = MeshSurface(vertices * (1 + 0.1 * rng.uniform(-1, 1, (len(vertices), 1))), triangles)
+    points = np.vstack([rng.uniform(-0.3, 0.3, (200, 3)), rng.uniform(-2, 2, (200, 3))])
+    want_points, want_normals = mesh.closest(points)
+    monkeypatch.setattr(mesh_surface, "_POINT_BLOCK", 37)
+    monkeypatch.setattr(mesh_surface, "_PAIR_CHUNK", 16)
+    got_points, got_normals = mesh.closest(points)
+    np.testing.assert_array_equal(got_points, want_points)
+    np.testing.assert_array_equal(got_normals, want_normals)
 
 
 def test_exit_point_marches_through_the_mesh():
