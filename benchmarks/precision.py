@@ -88,6 +88,16 @@ def primitive_cases(quick):
     return cases
 
 
+def mesh_surface(vertices, triangles):
+    """Blender's BVH-backed surface when bpy is importable (the SPEC's targets are for the bpy
+    module, where Handshape plans on it), else the pure-numpy MeshSurface."""
+    try:
+        from handshape_addon.scene_geometry import BVHSurface
+    except ImportError:
+        return MeshSurface(vertices, triangles)
+    return BVHSurface(vertices, triangles)
+
+
 def mesh_cases(quick):
     cases = []
     for label, stacks in MESH_STACKS.items():
@@ -95,11 +105,11 @@ def mesh_cases(quick):
             continue
         vertices, triangles = uv_sphere(MESH_DIAMETER, stacks)
         t0 = time.perf_counter()
-        surface = MeshSurface(vertices, triangles)
+        surface = mesh_surface(vertices, triangles)
         build_ms = (time.perf_counter() - t0) * 1000
         for grasp in ("PINCH", "TRIPOD"):
             cases.append({"case": f"mesh sphere {label}", "grasp": grasp, "kind": "mesh", "mesh": label,
-                          "triangles": len(surface.triangles), "mesh_build_ms": build_ms,
+                          "triangles": len(triangles), "surface_kind": type(surface).__name__, "mesh_build_ms": build_ms,
                           "surface": surface})
     return cases
 
