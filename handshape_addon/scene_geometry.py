@@ -62,9 +62,10 @@ def _analytic(obj, m):
     centre = m[:3, 3]
     if hs.primitive == "BOX":
         return Box(centre, rotation, size)
-    if hs.primitive == "CYLINDER" and abs(size[0] - size[1]) < 1e-9 * max(size[0], 1e-9):
+    # World matrices are single precision: scales agree to about 1e-7 when they are equal.
+    if hs.primitive == "CYLINDER" and abs(size[0] - size[1]) < 1e-5 * size[0]:
         return Cylinder(centre, rotation, size[0] / 2, size[2])
-    if hs.primitive == "SPHERE" and np.ptp(size) < 1e-9 * max(size[0], 1e-9):
+    if hs.primitive == "SPHERE" and np.ptp(size) < 1e-5 * size[0]:
         return Sphere(centre, size[0] / 2, rotation)
     return None
 

@@ -50,6 +50,7 @@ THUMB_TILTS = np.radians([0.0, -10.0, 10.0, -20.0, 20.0])
 ROLLS = 10
 PAIRS = 24
 REFINE = 32
+REFINE_BATCH = 12
 SAMPLES_PER_SEGMENT = 9
 LINE_CONTACT = 0.3e-3
 
@@ -152,8 +153,17 @@ def plan(model: HandModel, surface, grasp="PINCH", mu=0.5, ranking="EPSILON", ca
     if cands is None:
         return PlanResult(grasp, [], "no wrist pose keeps the palm and the other digits out of the object",
                           time.perf_counter() - t0)
-    q = _refine(model, surface, grasp, cands, exact)
-    evaluated = _evaluate(model, exact, grasp, q, cands["wrist"], mu, search_surface=surface)
+    # Anytime: candidates are refined in batches, best screened first, until enough are valid.
+    evaluated = []
+    total = len(cands["q"])
+    for start in range(0, total, REFINE_BATCH):
+        part = {k: v[start:start + REFINE_BATCH] for k, v in cands.items()}
+        q = _refine(model, surface, grasp, part, exact)
+        evaluated += _evaluate(model, exact, grasp, q, part["wrist"], mu, search_surface=surface,
+                               scored=candidates)
+        if sum(c.valid for c in evaluated) >= candidates:
+            break
+    _score(evaluated, exact, mu, candidates)
     ranked = _rank(evaluated, ranking, candidates)
     reason = None
     if not ranked or not ranked[0].valid:
@@ -649,8 +659,8 @@ def _settle_finger(model, surface, q, wrist, finger, span=math.radians(8), steps
     bisect(surface, np.clip(q[:, col] - span, lo_lim, hi_lim), np.clip(q[:, col] + span, lo_lim, hi_lim), steps)
     if exact is not None:
         # The search surface is close, not exact: finish on the exact one in a narrow bracket.
-        fine = math.radians(0.6)
-        bisect(exact, np.clip(q[:, col] - fine, lo_lim, hi_lim), np.clip(q[:, col] + fine, lo_lim, hi_lim), 5)
+        fine = math.radians(2.5)
+        bisect(exact, np.clip(q[:, col] - fine, lo_lim, hi_lim), np.clip(q[:, col] + fine, lo_lim, hi_lim), 7)
 
 
 def _finger_world_segments(model, finger, q, wrist):
@@ -819,8 +829,8 @@ def segment_gaps(surface, heads, tails, radii, samples=SAMPLES_PER_SEGMENT):
 
 
 def _evaluate(model, surface, grasp, q, wrist, mu, scored=5, search_surface=None):
-    """Check every candidate against SPEC section 3 on the exact surface; grasp quality for the
-    best valid ones. The approach path is checked on the search surface (many poses)."""
+    """Check every candidate against SPEC section 3 on the exact surface. The approach path is
+    checked on the search surface (many poses), best u first, until `scored` are clear."""
     digits = GRASPS[grasp]
     n = len(q)
     heads, tails, radii = capsules(model, q)
@@ -897,8 +907,12 @@ def _evaluate(model, surface, grasp, q, wrist, mu, scored=5, search_surface=None
             # Never checked: not proven approachable, so not offered as valid.
             results[k].valid = False
             results[k].failures.append("approach: not checked (enough approachable candidates)")
-    # The wrench-space measure needs a convex hull per candidate: only for the best valid
-    # ones by u (and the best invalid one, for the report).
+    return results
+
+
+def _score(results, surface, mu, scored):
+    """Grasp quality (a convex hull per candidate) for the best valid candidates by u, or
+    for the least bad invalid one when none is valid (for the report)."""
     valid = sorted((c for c in results if c.valid), key=lambda c: c.metrics["u"])[:scored]
     invalid = [] if valid else sorted((c for c in results if not c.valid),
                                       key=lambda c: (len(c.failures), c.metrics["u"]))[:1]
@@ -906,7 +920,6 @@ def _evaluate(model, surface, grasp, q, wrist, mu, scored=5, search_surface=None
         pts = np.array([x.point for x in c.contacts])
         inward = -np.array([x.normal for x in c.contacts])
         c.metrics.update(quality.grasp_metrics(pts, inward, surface.centre_of_mass, surface.torque_scale, mu))
-    return results
 
 
 def _opposition(surface, points, normals, wrist):

@@ -308,7 +308,7 @@ class GridProxy(Surface):
     """The fast search stand-in of a mesh: its signed distance on a voxel grid, trilinear.
 
     Built once per plan. Oriented surface samples (spaced well under a voxel) mark the
-    surface voxels; nodes within a few voxels of them take the signed distance to the
+    surface voxels and answer `closest`; nodes within a few voxels of them take the signed distance to the
     nearest sample's tangent plane (accurate to a fraction of a millimetre), farther
     nodes the Euclidean distance transform of the surface voxels, signed by filling the
     closed shell. Outside the grid the distance grows with the distance to the grid.
@@ -340,8 +340,8 @@ class GridProxy(Surface):
         band = voxels_away <= 3
         nodes = np.argwhere(band)
         xyz = lo + nodes * self.voxel
-        tree = cKDTree(points)
-        _, i = tree.query(xyz)
+        self.tree, self.points, self.normals = cKDTree(points), points, normals
+        _, i = self.tree.query(xyz)
         grid[tuple(nodes.T)] = np.einsum("ij,ij->i", xyz - points[i], normals[i])
         self.grid = grid
 
@@ -368,11 +368,14 @@ class GridProxy(Surface):
         return self._interpolate(points)
 
     def closest(self, points):
+        # Fewer calls than sdf, and they steer the digits: the nearest sample's own face
+        # normal and tangent plane, not the grid's finite differences.
         p = np.asarray(points, float)
-        h = 0.5 * self.voxel
-        grad = np.stack([self._interpolate(p + h * e) - self._interpolate(p - h * e) for e in np.eye(3)], axis=-1)
-        n = grad / np.maximum(np.linalg.norm(grad, axis=-1, keepdims=True), 1e-12)
-        return p - self._interpolate(p)[..., None] * n, n
+        _, i = self.tree.query(p.reshape(-1, 3))
+        i = i.reshape(p.shape[:-1])
+        n = self.normals[i]
+        along = np.einsum("...i,...i", p - self.points[i], n)
+        return p - along[..., None] * n, n
 
     def sample(self, n, rng):
         return self.exact.sample(n, rng)
