@@ -1,0 +1,228 @@
+"""Power (wrap) grasp, thesis 5.2 and 6.2: approach until the palm touches, then close the
+joints one after another until each one's bones touch the object.
+
+Unlike the thesis's Java 3D version, contact is decided on the skin capsules and every
+stop is refined by bisection, so no phalanx sinks into the object: each stop leaves the
+skin within CONTACT_TOL of the surface and at most PENETRATION_TOL inside it. The closing
+works on any `Query` (bpy-free): a surface's signed distance here, Blender's BVH tree of
+the evaluated target in the add-on.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .geometry_ops import normalize, segment_distance
+from .kinematics import SEGMENTS, capsules
+from .model import DOF_INDEX, DOF_NAMES, FINGERS, HandModel
+
+CONTACT_TOL = 1e-3
+PENETRATION_TOL = 0.5e-3
+OVERLAP_TOL = 1e-3
+SAMPLES = 9
+# Closing order (SPEC 4): index, middle, ring, little, then the thumb; in each digit from
+# the palm outward. The thumb first rolls in front of the palm (thumb_tr) so that its
+# flexions close it against the object and not alongside the fingers.
+JOINT_ORDER = [f"{f}_{j}" for f in FINGERS for j in ("mcp", "pip", "dip")] + ["thumb_tm", "thumb_mcp", "thumb_ip"]
+THUMB_PRESHAPE = {"thumb_tr": 75.0, "thumb_tm": -10.0}
+PHALANGES = [f"{f}_{p}" for f in FINGERS for p in ("proximal", "middle", "distal")] + \
+    ["thumb_proximal", "thumb_distal"]
+_SEG = {s: i for i, s in enumerate(SEGMENTS)}
+_DIGIT = np.array([s.split("_")[0] for s in SEGMENTS])
+
+
+def moved_segments(dof):
+    """The segments a joint's rotation moves: its own bone and every bone beyond it."""
+    digit, joint = dof.split("_", 1)
+    if digit == "thumb":
+        chain = {"tm": ("metacarpal", "proximal", "distal"), "mcp": ("proximal", "distal"), "ip": ("distal",)}
+    else:
+        chain = {"mcp": ("proximal", "middle", "distal"), "pip": ("middle", "distal"), "dip": ("distal",)}
+    return [_SEG[f"{digit}_{p}"] for p in chain[joint]]
+
+
+class SurfaceQuery:
+    """Skin gaps of capsules against a solver surface (sdf sampled along each axis)."""
+
+    def __init__(self, surface):
+        self.surface = surface
+
+    def gaps(self, heads, tails, radii):
+        t = np.linspace(0, 1, SAMPLES)
+        pts = heads[..., None, :] + (tails - heads)[..., None, :] * t[:, None]
+        return self.surface.sdf(pts).min(axis=-1) - radii
+
+
+@dataclass
+class WrapResult:
+    angles: np.ndarray          # (n_dof,) final pose, radians
+    wrist: np.ndarray           # (4, 4) world from H
+    start_wrist: np.ndarray     # (4, 4) the pose the approach starts from
+    stops: list                 # [(dof, radians, reason)] in closing order
+    contacts: list              # segment names touching (gap <= CONTACT_TOL)
+    contact_ratio: float        # touching phalanges / 14
+    max_penetration: float      # metres
+    warnings: list = field(default_factory=list)
+
+
+class WrapError(ValueError):
+    """A wrap the closing cannot start, with the reason for the user."""
+
+
+def _hand_capsules(model, q, wrist):
+    heads, tails, radii = capsules(model, q)
+    r, t = wrist[:3, :3], wrist[:3, 3]
+    return heads @ r.T + t, tails @ r.T + t, radii
+
+
+def wrist_facing(model, surface, direction=None):
+    """A wrist pose whose palm faces the object: the palm normal (H's y) along `direction`
+    (default toward the centre of mass from the palm side), the fingers across the long axis.
+
+    The hand starts clear of the object, at a distance of its size plus a hand length.
+    """
+    com = np.asarray(surface.centre_of_mass, float)
+    if direction is None:
+        rng = np.random.default_rng(7)
+        pts, _ = surface.sample(512, rng)
+        centred = pts - pts.mean(axis=0)
+        axes = np.linalg.eigh(centred.T @ centred)[1]
+        long_axis, short_axis = axes[:, -1], axes[:, 0]
+        elongated = np.ptp(centred @ long_axis) > 1.3 * np.ptp(centred @ axes[:, 1])
+        palm = -short_axis if not elongated else -axes[:, 0]
+        spread = long_axis if elongated else axes[:, 1]
+    else:
+        palm = normalize(np.asarray(direction, float))
+        helper = np.array([0.0, 0.0, 1.0]) if abs(palm[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+        spread = helper
+    y = normalize(palm)
+    z = normalize(spread - (spread @ y) * y)
+    if model.side == "LEFT":
+        z = -z
+    x = np.cross(y, z)
+    # The palm's centre (between the metacarpal heads) goes onto the line through the
+    # centre of mass along the approach.
+    palm_centre = np.array([0.45, 0.0, -0.02]) * model.hand_length * np.array([1, 1, model.mirror])
+    rot = np.column_stack([x, y, z])
+    back = surface.torque_scale + 0.6 * model.hand_length
+    wrist = np.eye(4)
+    wrist[:3, :3] = rot
+    wrist[:3, 3] = com - rot @ palm_centre - y * back
+    return wrist
+
+
+def _approach(model, query, q, wrist, direction):
+    """Translate along `direction` until the first skin touches; bisection on the distance."""
+    def gap(d):
+        w = wrist.copy()
+        w[:3, 3] = w[:3, 3] + d * direction
+        return query.gaps(*_hand_capsules(model, q, w)).min()
+
+    if gap(0.0) < -PENETRATION_TOL:
+        raise WrapError("the hand starts inside the object: move it away or pick another approach")
+    lo, hi = 0.0, 0.02
+    limit = 2.0
+    while gap(hi) > 0 and hi < limit:
+        lo, hi = hi, hi * 1.6
+    if hi >= limit:
+        raise WrapError("the approach never meets the object: aim the palm at it (approach direction)")
+    for _ in range(40):
+        mid = (lo + hi) / 2
+        if gap(mid) > 0:
+            lo = mid
+        else:
+            hi = mid
+        if hi - lo < 1e-5:
+            break
+    w = wrist.copy()
+    w[:3, 3] = w[:3, 3] + lo * direction
+    return w
+
+
+def _others_overlap(model, heads, tails, radii, moved):
+    """Deepest skin overlap between the moved segments and the other digits' segments."""
+    digit = _DIGIT[moved[0]]
+    others = [i for i in range(len(SEGMENTS)) if _DIGIT[i] != digit and
+              not (SEGMENTS[i].endswith("metacarpal") and digit != "thumb")]
+    a = np.repeat(moved, len(others))
+    b = np.tile(others, len(moved))
+    if digit != "thumb":
+        # Fingers rise out of the palm: only their neighbours' phalanges and the thumb count.
+        keep = ~np.array([SEGMENTS[j].endswith("metacarpal") for j in b])
+        a, b = a[keep], b[keep]
+    d = segment_distance(heads[a], tails[a], heads[b], tails[b])
+    return float((radii[a] + radii[b] - d).max()) if len(a) else -np.inf
+
+
+def close_hand(model: HandModel, query, wrist, step=math.radians(2.0)):
+    """Close every joint in JOINT_ORDER from the current (open) pose; returns (angles, stops)."""
+    q = np.zeros(len(DOF_NAMES))
+    for dof, deg in THUMB_PRESHAPE.items():
+        q[DOF_INDEX[dof]] = math.radians(deg)
+    q = model.clamp(q)
+    stops = []
+    for dof in JOINT_ORDER:
+        i = DOF_INDEX[dof]
+        moved = moved_segments(dof)
+        hi_limit = model.limits[i, 1]
+
+        def blocked(angle):
+            trial = q.copy()
+            trial[i] = angle
+            heads, tails, radii = _hand_capsules(model, trial, wrist)
+            if query.gaps(heads[moved], tails[moved], radii[moved]).min() < 0:
+                return "object"
+            if _others_overlap(model, heads, tails, radii, moved) > OVERLAP_TOL:
+                return "digit"
+            return None
+
+        angle = q[i]
+        if blocked(angle):
+            stops.append((dof, float(angle), "touching at the start"))
+            continue
+        reason = "limit"
+        while angle < hi_limit:
+            nxt = min(angle + step, hi_limit)
+            hit = blocked(nxt)
+            if hit:
+                lo, hi = angle, nxt
+                for _ in range(12):  # to a small fraction of a degree: well within 1 mm
+                    mid = (lo + hi) / 2
+                    if blocked(mid):
+                        hi = mid
+                    else:
+                        lo = mid
+                angle, reason = lo, hit
+                break
+            angle = nxt
+        q[i] = angle
+        stops.append((dof, float(angle), reason))
+    return q, stops
+
+
+def wrap(model: HandModel, surface, query=None, direction=None, step_degrees=2.0) -> WrapResult:
+    """Approach along the palm normal (or `direction`) until the skin touches, then close."""
+    query = query or SurfaceQuery(surface)
+    if not getattr(surface, "closed", True):
+        warnings = [f"the mesh has {surface.holes} boundary edges: the wrap uses the surface where it is"]
+    else:
+        warnings = []
+    reach = 1.4 * model.hand_length  # thesis 6.1: hand length including palm, thumb and index
+    if surface.extents[-1] > 0.6 * reach:
+        raise WrapError(f"object too large to wrap: it is {surface.extents[-1] * 100:.1f} cm across at its "
+                        f"narrowest, this hand wraps at most {0.6 * reach * 100:.1f} cm")
+    start = wrist_facing(model, surface, direction)
+    palm = start[:3, 1].copy()
+    q0 = np.zeros(len(DOF_NAMES))
+    for dof, deg in THUMB_PRESHAPE.items():
+        q0[DOF_INDEX[dof]] = math.radians(deg)
+    q0 = model.clamp(q0)
+    wrist = _approach(model, query, q0, start, palm)
+    angles, stops = close_hand(model, query, wrist, math.radians(step_degrees))
+    heads, tails, radii = _hand_capsules(model, angles, wrist)
+    gaps = query.gaps(heads, tails, radii)
+    touching = [s for s, g in zip(SEGMENTS, gaps) if g <= CONTACT_TOL]
+    ratio = sum(s in touching for s in PHALANGES) / len(PHALANGES)
+    return WrapResult(angles, wrist, start, stops, touching, ratio, float(max(0.0, -gaps.min())), warnings)
