@@ -393,8 +393,9 @@ def animate(hand, frame_start=1, frame_end=40, context=None):
                 keys.insert(hand, pb, "rotation_quaternion", key.frame)
             else:
                 keys.insert(hand, pb, "rotation_euler", key.frame)
-    # The wrist moves in straight lines between its keys, as the path was checked; the
-    # joints keep Blender's smooth (Bezier) easing.
-    keys.set_interpolation(hand, keys.channels_of(hand, [root.name]), frame_start, frame_end, "LINEAR")
+    # Every channel interpolates linearly between its keys: that is the motion the path
+    # was checked on (Bezier easing would move the fingers differently between keys and
+    # could bring them into the object). Animators can ease it in the Graph Editor.
+    keys.set_interpolation(hand, keys.channels_of(hand, bones), frame_start, frame_end, "LINEAR")
     context.scene.frame_set(frame_end)
     return worst
