@@ -399,3 +399,81 @@ def animate(hand, frame_start=1, frame_end=40, context=None):
     keys.set_interpolation(hand, keys.channels_of(hand, bones), frame_start, frame_end, "LINEAR")
     context.scene.frame_set(frame_end)
     return worst
+
+
+# -- wrap -------------------------------------------------------------------------------------
+
+def wrap(hand, target, approach="PALM_NORMAL", direction=(0.0, 0.0, -1.0), step_degrees=2.0, frame_start=1,
+         frame_end=60, context=None):
+    """Power grasp (SPEC 4): approach until the skin touches, close joint after joint, key it.
+
+    `direction` (world) is used when approach is CUSTOM: the way the palm travels. Returns
+    the solver's WrapResult (armature space); the result is stored on the hand.
+    """
+    from . import keys
+    from .scene_geometry import BVHOverlapQuery, TargetError, surface_for
+    from .solver import wrap as wrap_solver
+    import numpy as np
+    context = _context(context)
+    _check_grasp_inputs(hand, target)
+    if approach not in ("PALM_NORMAL", "CUSTOM"):
+        raise HandshapeError(f"Unknown approach {approach!r}: use PALM_NORMAL or CUSTOM")
+    if not (0.1 <= float(step_degrees) <= 20.0):
+        raise HandshapeError(f"Step {step_degrees} degrees is outside 0.1-20")
+    if not (isinstance(frame_start, int) and isinstance(frame_end, int)) or frame_end - frame_start < 22:
+        raise HandshapeError(f"Frame range {frame_start}-{frame_end}: the end must come at least 22 frames "
+                             "after the start (the approach and 15 closing joints)")
+    model = model_for(hand)
+    bpy.context.view_layer.update()
+    try:
+        surface, (verts, tris) = surface_for(hand, target, with_mesh=True)
+    except TargetError as exc:
+        raise HandshapeError(str(exc)) from None
+    query = BVHOverlapQuery(surface, verts, tris, model)
+    custom = None
+    if approach == "CUSTOM":
+        d = hand.matrix_world.inverted().to_3x3() @ _vec(direction)
+        if d.length < 1e-9:
+            raise HandshapeError("The custom approach direction is zero: give a direction")
+        custom = np.array(d.normalized())
+    try:
+        result = wrap_solver.wrap(model, surface, query, custom, step_degrees)
+    except wrap_solver.WrapError as exc:
+        raise HandshapeError(f"Cannot wrap '{target.name}': {exc}") from None
+
+    bones = [pb.name for pb in hand.pose.bones]
+    keys.clear_range(hand, keys.channels_of(hand, bones), frame_start, frame_end)
+    root = _root(hand)
+    q = np.zeros(len(DOF_NAMES))
+    for dof, deg in wrap_solver.THUMB_PRESHAPE.items():
+        q[DOF_NAMES.index(dof)] = math.radians(deg)
+    q = model.clamp(q)
+    span = frame_end - frame_start
+    arrive = frame_start + int(round(0.3 * span))
+    poses = [(frame_start, q.copy(), result.start_wrist), (arrive, q.copy(), result.wrist)]
+    closing = span - (arrive - frame_start)
+    for k, (dof, angle, _) in enumerate(result.stops):
+        q[DOF_NAMES.index(dof)] = angle
+        poses.append((arrive + int(round((k + 1) * closing / len(result.stops))), q.copy(), result.wrist))
+    for frame, angles, wrist in poses:
+        set_joint_angles(hand, {d: math.degrees(a) for d, a in zip(DOF_NAMES, angles)}, update=False)
+        set_wrist(hand, wrist.tolist(), update=False)
+        for pb in hand.pose.bones:
+            if pb == root:
+                keys.insert(hand, pb, "location", frame)
+                keys.insert(hand, pb, "rotation_quaternion", frame)
+            else:
+                keys.insert(hand, pb, "rotation_euler", frame)
+    # Linear: each joint sweeps only the angles the closing checked.
+    keys.set_interpolation(hand, keys.channels_of(hand, bones), frame_start, frame_end, "LINEAR")
+    hand[rig.DIP_PROPERTY] = False  # each bone closed on its own (SPEC 4)
+    hand.update_tag()
+    hs = hand.handshape
+    side = hs.side
+    hs.wrap_target = target.name
+    hs.wrap_contacts = ", ".join(rig_layout.bone_name(s, side) for s in result.contacts)
+    hs.wrap_ratio = result.contact_ratio
+    hs.wrap_penetration = result.max_penetration
+    hs.wrap_message = "; ".join(result.warnings)
+    context.scene.frame_set(frame_end)
+    return result

@@ -62,6 +62,12 @@ class HandshapeSceneSettings(bpy.types.PropertyGroup):
     candidates: IntProperty(name="Candidates", default=5, min=1, max=20)
     frame_start: IntProperty(name="Start", default=1, min=0)
     frame_end: IntProperty(name="End", default=40, min=1)
+    approach: EnumProperty(name="Approach", items=(
+        ("PALM_NORMAL", "Palm Normal", "Palm toward the object, fingers across its long axis"),
+        ("CUSTOM", "Custom", "The palm travels along the given direction")), default="PALM_NORMAL")
+    direction: FloatVectorProperty(name="Direction", size=3, subtype="DIRECTION", default=(0.0, 0.0, -1.0))
+    step_degrees: FloatProperty(name="Step", description="Closing step before each bisection (degrees)",
+                                default=2.0, min=0.1, max=20.0)
 
 
 class HandshapeContact(bpy.types.PropertyGroup):
@@ -116,6 +122,11 @@ class HandshapeObjectSettings(bpy.types.PropertyGroup):
     result_target: StringProperty(name="Planned For", description="The target the stored candidates grasp")
     result_message: StringProperty(name="Result")
     result_seconds: FloatProperty(name="Plan Time")
+    wrap_target: StringProperty(name="Wrapped", description="The target of the last wrap")
+    wrap_contacts: StringProperty(name="Bones in Contact")
+    wrap_ratio: FloatProperty(name="Contact Ratio", description="Touching phalanges of the 14", subtype="FACTOR")
+    wrap_penetration: FloatProperty(name="Largest Penetration", unit="LENGTH")
+    wrap_message: StringProperty(name="Wrap Warnings")
 
 
 classes = (HandshapeContact, HandshapeCandidate, HandshapeSceneSettings, HandshapeObjectSettings)

@@ -87,15 +87,20 @@ def evaluated_triangles(obj, depsgraph, matrix):
     return verts, tris.reshape(-1, 3)
 
 
-def surface_for(hand, target, depsgraph=None):
-    """The target as a solver surface in the hand's armature space; raises TargetError."""
+def surface_for(hand, target, depsgraph=None, with_mesh=False):
+    """The target as a solver surface in the hand's armature space; raises TargetError.
+
+    With `with_mesh`, also the evaluated triangles (vertices, triangles) in that space.
+    """
     check_target(target)
     m = hand_space(hand, target)
-    analytic = _analytic(target, m)
-    if analytic is not None:
-        return analytic
     depsgraph = depsgraph or bpy.context.evaluated_depsgraph_get()
+    analytic = _analytic(target, m)
+    if analytic is not None and not with_mesh:
+        return analytic
     verts, tris = evaluated_triangles(target, depsgraph, m)
+    if analytic is not None:
+        return analytic, (verts, tris)
     if len(tris) == 0:
         raise TargetError(f"Target '{target.name}' has no faces: Calculate needs a closed surface")
     if not np.isfinite(verts).all():
@@ -105,7 +110,7 @@ def surface_for(hand, target, depsgraph=None):
         raise TargetError(f"Target '{target.name}' has only faces of zero area")
     if abs(surface.volume) < 1e-6 * surface.torque_scale ** 3 or surface.extents[-1] < 1e-5:
         raise TargetError(f"Target '{target.name}' encloses no volume (flat or open): it needs a closed solid")
-    return surface
+    return (surface, (verts, tris)) if with_mesh else surface
 
 
 def hand_scale_ok(hand):
@@ -216,3 +221,54 @@ class BVHSurface(Surface):
         c = self._corners[tri]
         pts = (1 - s)[:, None] * c[:, 0] + (s * (1 - r2))[:, None] * c[:, 1] + (s * r2)[:, None] * c[:, 2]
         return pts, self.face_normals[tri]
+
+
+class BVHOverlapQuery:
+    """Skin gaps for the wrap: Blender's BVH overlap test between the posed capsule meshes
+    and the target's tree (built once per wrap), with the distance from the surface.
+
+    A capsule whose mesh overlaps the target's triangles counts as penetrating even if
+    the sampled distance missed it; otherwise its gap is the distance of its axis from
+    the surface minus its radius.
+    """
+
+    def __init__(self, surface, verts, tris, model):
+        from mathutils.bvhtree import BVHTree
+
+        from .solver.geometry import capsule_mesh
+        from .solver.kinematics import SEGMENTS, segment_length, segment_radius
+        from .solver.wrap import SurfaceQuery
+        self.tree = BVHTree.FromPolygons([tuple(v) for v in verts], [tuple(t) for t in np.asarray(tris).tolist()],
+                                         all_triangles=True)
+        self._distance = SurfaceQuery(surface)
+        self._meshes = {}
+        for s in SEGMENTS:
+            v, f = capsule_mesh(segment_length(model, s), segment_radius(model, s), around=12, cap_rings=3)
+            self._meshes[round(segment_radius(model, s), 9), round(segment_length(model, s), 9)] = (v, f)
+        self._bvh = BVHTree
+
+    def _overlaps(self, head, tail, radius):
+        axis = tail - head
+        length = float(np.linalg.norm(axis))
+        v, f = self._meshes.get((round(float(radius), 9), round(length, 9)), (None, None))
+        if v is None:
+            from .solver.geometry import capsule_mesh
+            v, f = capsule_mesh(length, float(radius), around=12, cap_rings=3)
+        y = axis / max(length, 1e-12)
+        helper = np.array([1.0, 0.0, 0.0]) if abs(y[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+        x = np.cross(y, helper)
+        x /= np.linalg.norm(x)
+        z = np.cross(x, y)
+        world = head + v @ np.column_stack([x, y, z]).T
+        capsule = self._bvh.FromPolygons([tuple(p) for p in world], [tuple(t) for t in f])
+        return bool(self.tree.overlap(capsule))
+
+    def gaps(self, heads, tails, radii):
+        gaps = self._distance.gaps(heads, tails, radii)
+        flat_h, flat_t = heads.reshape(-1, 3), tails.reshape(-1, 3)
+        flat_g = gaps.reshape(-1).copy()
+        flat_r = np.broadcast_to(radii, gaps.shape).reshape(-1)
+        for i in np.flatnonzero(flat_g < 5e-3):  # far capsules cannot overlap
+            if flat_g[i] >= 0 and self._overlaps(flat_h[i], flat_t[i], flat_r[i]):
+                flat_g[i] = -1e-6
+        return flat_g.reshape(gaps.shape)

@@ -73,6 +73,34 @@ class HANDSHAPE_PT_grasp(HandshapePanel, bpy.types.Panel):
         col.prop(s, "frame_end")
         op = layout.operator("handshape.animate", icon="ANIM")
         op.frame_start, op.frame_end = s.frame_start, s.frame_end
+        box = layout.box()
+        box.label(text="Power Grasp")
+        box.prop(s, "approach")
+        if s.approach == "CUSTOM":
+            box.prop(s, "direction")
+        box.prop(s, "step_degrees")
+        op = box.operator("handshape.wrap", icon="HAND")
+        op.approach, op.direction, op.step_degrees = s.approach, s.direction, s.step_degrees
+        op.frame_start, op.frame_end = s.frame_start, max(s.frame_end, s.frame_start + 22)
+
+
+class HANDSHAPE_PT_wrap_results(HandshapePanel, bpy.types.Panel):
+    bl_label = "Wrap Results"
+
+    @classmethod
+    def poll(cls, context):
+        hand = context.scene.handshape.hand
+        return hand is not None and bool(hand.handshape.wrap_target)
+
+    def draw(self, context):
+        hs = context.scene.handshape.hand.handshape
+        col = self.layout.column(align=True)
+        col.label(text=f"'{hs.wrap_target}': contact ratio {hs.wrap_ratio:.2f}, "
+                       f"penetration {hs.wrap_penetration * 1000:.2f} mm")
+        for chunk in range(0, len(hs.wrap_contacts.split(", ")), 3):
+            col.label(text=", ".join(hs.wrap_contacts.split(", ")[chunk:chunk + 3]))
+        if hs.wrap_message:
+            col.label(text=hs.wrap_message, icon="ERROR")
 
 
 class HANDSHAPE_PT_results(HandshapePanel, bpy.types.Panel):
@@ -117,5 +145,5 @@ class HANDSHAPE_PT_results(HandshapePanel, bpy.types.Panel):
             col.label(text="  ".join(f"{d.split('_', 1)[1]} {math.degrees(angles[d]):.0f}" for d in dofs))
 
 
-classes = (HANDSHAPE_PT_hand, HANDSHAPE_PT_object, HANDSHAPE_PT_grasp, HANDSHAPE_PT_results)
+classes = (HANDSHAPE_PT_hand, HANDSHAPE_PT_object, HANDSHAPE_PT_grasp, HANDSHAPE_PT_results, HANDSHAPE_PT_wrap_results)
 register, unregister = bpy.utils.register_classes_factory(classes)

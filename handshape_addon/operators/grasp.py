@@ -194,6 +194,42 @@ class HANDSHAPE_OT_animate(bpy.types.Operator):
         return {"FINISHED"}
 
 
+class HANDSHAPE_OT_wrap(bpy.types.Operator):
+    """Power grasp: approach until the palm touches, then close the bones one after another and key it"""
+
+    bl_idname = "handshape.wrap"
+    bl_label = "Wrap"
+    bl_options = {"REGISTER", "UNDO"}
+
+    approach: EnumProperty(name="Approach", items=(
+        ("PALM_NORMAL", "Palm Normal", "Palm toward the object, fingers across its long axis"),
+        ("CUSTOM", "Custom", "The palm travels along Direction")), default="PALM_NORMAL")
+    direction: FloatVectorProperty(name="Direction", size=3, subtype="DIRECTION", default=(0.0, 0.0, -1.0))
+    step_degrees: bpy.props.FloatProperty(name="Step", default=2.0, min=0.1, max=20.0,
+                                          description="Closing step before each bisection (degrees)")
+    frame_start: IntProperty(name="Start", default=1)
+    frame_end: IntProperty(name="End", default=60)
+
+    @classmethod
+    def poll(cls, context):
+        return _target_poll(cls, context)
+
+    def execute(self, context):
+        s = context.scene.handshape
+        try:
+            result = api.wrap(s.hand, s.target, self.approach, tuple(self.direction), self.step_degrees,
+                              self.frame_start, self.frame_end, context)
+        except api.HandshapeError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        warn = f"; {'; '.join(result.warnings)}" if result.warnings else ""
+        self.report({"WARNING" if result.warnings else "INFO"},
+                    f"Wrapped '{s.target.name}': {len(result.contacts)} bones in contact, contact ratio "
+                    f"{result.contact_ratio:.2f}, largest penetration {result.max_penetration * 1000:.2f} mm, "
+                    f"keyed on frames {self.frame_start}-{self.frame_end}{warn}")
+        return {"FINISHED"}
+
+
 classes = (HANDSHAPE_OT_add_object, HANDSHAPE_OT_use_selected, HANDSHAPE_OT_clear, HANDSHAPE_OT_calculate,
-           HANDSHAPE_OT_show_candidate, HANDSHAPE_OT_animate)
+           HANDSHAPE_OT_show_candidate, HANDSHAPE_OT_animate, HANDSHAPE_OT_wrap)
 register, unregister = bpy.utils.register_classes_factory(classes)

@@ -77,26 +77,29 @@ def _hand_capsules(model, q, wrist):
     return heads @ r.T + t, tails @ r.T + t, radii
 
 
-def wrist_facing(model, surface, direction=None):
+def wrist_facing(model, surface, direction=None, start_point=np.zeros(3)):
     """A wrist pose whose palm faces the object: the palm normal (H's y) along `direction`
     (default toward the centre of mass from the palm side), the fingers across the long axis.
 
     The hand starts clear of the object, at a distance of its size plus a hand length.
     """
     com = np.asarray(surface.centre_of_mass, float)
+    rng = np.random.default_rng(7)
+    pts, _ = surface.sample(512, rng)
+    centred = pts - pts.mean(axis=0)
+    axes = np.linalg.eigh(centred.T @ centred)[1]          # columns: smallest to largest spread
+    spans = np.ptp(centred @ axes, axis=0)
+    elongated = spans[2] > 1.3 * spans[1]
     if direction is None:
-        rng = np.random.default_rng(7)
-        pts, _ = surface.sample(512, rng)
-        centred = pts - pts.mean(axis=0)
-        axes = np.linalg.eigh(centred.T @ centred)[1]
-        long_axis, short_axis = axes[:, -1], axes[:, 0]
-        elongated = np.ptp(centred @ long_axis) > 1.3 * np.ptp(centred @ axes[:, 1])
-        palm = -short_axis if not elongated else -axes[:, 0]
-        spread = long_axis if elongated else axes[:, 1]
+        # A rod or bar: the palm across it, the fingers around it. Otherwise (a ball, a
+        # ring): the palm along the widest spread, so a ring's tube is taken from outside.
+        palm = axes[:, 0] if elongated else axes[:, 2]
+        if palm @ (com - start_point) < 0:
+            palm = -palm  # come from the side the hand is on
+        spread = axes[:, 2] if elongated else axes[:, 1]
     else:
         palm = normalize(np.asarray(direction, float))
-        helper = np.array([0.0, 0.0, 1.0]) if abs(palm[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
-        spread = helper
+        spread = axes[:, 2] if abs(axes[:, 2] @ palm) < 0.9 else axes[:, 1]
     y = normalize(palm)
     z = normalize(spread - (spread @ y) * y)
     if model.side == "LEFT":
@@ -202,18 +205,19 @@ def close_hand(model: HandModel, query, wrist, step=math.radians(2.0)):
     return q, stops
 
 
-def wrap(model: HandModel, surface, query=None, direction=None, step_degrees=2.0) -> WrapResult:
+def wrap(model: HandModel, surface, query=None, direction=None, step_degrees=2.0, start_point=np.zeros(3)) -> WrapResult:
     """Approach along the palm normal (or `direction`) until the skin touches, then close."""
     query = query or SurfaceQuery(surface)
     if not getattr(surface, "closed", True):
         warnings = [f"the mesh has {surface.holes} boundary edges: the wrap uses the surface where it is"]
     else:
         warnings = []
-    reach = 1.4 * model.hand_length  # thesis 6.1: hand length including palm, thumb and index
-    if surface.extents[-1] > 0.6 * reach:
+    # Thesis 6.1: the hand (palm, thumb and index: 1.4 HL) must reach around half the girth.
+    widest = 2 * 1.4 * model.hand_length / math.pi
+    if surface.extents[-1] > widest:
         raise WrapError(f"object too large to wrap: it is {surface.extents[-1] * 100:.1f} cm across at its "
-                        f"narrowest, this hand wraps at most {0.6 * reach * 100:.1f} cm")
-    start = wrist_facing(model, surface, direction)
+                        f"narrowest, this hand reaches around at most {widest * 100:.1f} cm")
+    start = wrist_facing(model, surface, direction, start_point)
     palm = start[:3, 1].copy()
     q0 = np.zeros(len(DOF_NAMES))
     for dof, deg in THUMB_PRESHAPE.items():
