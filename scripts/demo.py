@@ -1,5 +1,6 @@
 """Headless demo: a posed hand (out/demo.png), then pinch, tripod and five-finger grasps of a box,
-a cylinder and a sphere, animated in out/demo.blend, with a contact sheet out/precision.png.
+a cylinder and a sphere and wraps of a cylinder, a box and a sphere, animated in out/demo.blend,
+with contact sheets out/precision.png and out/wrap.png.
 
     python run.py demo                                  (the bpy module, in a venv it creates)
     blender -b --factory-startup --python scripts/demo.py -- --out out
@@ -148,30 +149,56 @@ def contact_sheet(paths_by_row, out_path):
     bpy.data.images.remove(img)
 
 
-def precision_demo(out):
-    """Plan pinch, tripod and five-finger grasps of a box, a cylinder and a sphere; animate; render."""
-    bpy.ops.wm.read_homefile(use_empty=True)
-    scene = bpy.context.scene
-    scene.frame_start, scene.frame_end = 1, 40
-    pairs = grasp_pairs(scene)
-    bpy.ops.wm.save_as_mainfile(filepath=str(out / "demo.blend"))
+WRAP_OBJECTS = (("CYLINDER", (0.04, 0.04, 0.15), "cylinder 4 cm"), ("BOX", (0.04, 0.04, 0.12), "box 4 x 4 x 12 cm"),
+                ("SPHERE", (0.05,) * 3, "sphere 5 cm"))
+
+
+def wrap_pairs(scene, spacing=0.6, row=3):
+    """One hand per wrap object, below the precision grasps, wrapped and keyed on frames 1-60."""
+    pairs = []
+    for col, (shape, dims, name) in enumerate(WRAP_OBJECTS):
+        origin = Vector((col * spacing, 0.0, -row * spacing))
+        hand = api.add_hand(location=tuple(origin), name=f"Hand wrap {shape.lower()}")
+        target = api.add_object(shape=shape, dimensions=dims, location=tuple(origin + Vector((0.3, 0.05, 0.0))),
+                                name=f"{name} (wrap)")
+        result = api.wrap(hand, target, frame_start=1, frame_end=60)
+        print(f"WRAP         {name:18s} contact ratio {result.contact_ratio:.2f}  "
+              f"penetration {result.max_penetration * 1000:.2f} mm  {len(result.contacts)} bones touching")
+        pairs.append((hand, target, f"wrap, {name}"))
+    return pairs
+
+
+def render_sheet(scene, pairs, out_path, frame):
+    """Front, side and top views of each (hand, target) at `frame`, tiled one pair per row."""
     rows = []
-    tmp = out / "views"
+    tmp = out_path.parent / "views"
     tmp.mkdir(exist_ok=True)
     everything = list(bpy.data.objects)
     for i, (hand, target, text) in enumerate(pairs):
-        scene.frame_set(40)
+        scene.frame_set(frame)
         keep = {hand, target} | set(rig.skins(hand).values())
         for o in everything:
             o.hide_render = o not in keep
         tag = label(scene, text, target.matrix_world.translation + Vector((0.0, -0.05, 0.075)))
         bpy.context.view_layer.update()
-        rows.append(render_views(scene, [target] + list(rig.skins(hand).values()), str(tmp / f"grasp{i}")))
+        rows.append(render_views(scene, [target] + list(rig.skins(hand).values()), str(tmp / f"{out_path.stem}{i}")))
         bpy.data.objects.remove(tag)
     for o in everything:
         o.hide_render = False
-    contact_sheet(rows, out / "precision.png")
-    return pairs
+    contact_sheet(rows, out_path)
+
+
+def grasp_demo(out):
+    """Pinch, tripod and five-finger grasps of a box, a cylinder and a sphere (animated on frames
+    1-40) and wraps of a cylinder, a box and a sphere (frames 1-60), saved and rendered."""
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    scene.frame_start, scene.frame_end = 1, 60
+    precision = grasp_pairs(scene)
+    wraps = wrap_pairs(scene)
+    bpy.ops.wm.save_as_mainfile(filepath=str(out / "demo.blend"))
+    render_sheet(scene, precision, out / "precision.png", 40)
+    render_sheet(scene, wraps, out / "wrap.png", 60)
 
 
 def main(argv):
@@ -195,8 +222,9 @@ def main(argv):
     render_workbench(scene, png)
     print(f"wrote {blend} and {png}")
     print("joint angles (deg, evaluated): " + ", ".join(f"{k} {v:.1f}" for k, v in angles.items()))
-    precision_demo(out)
-    print(f"wrote {out / 'demo.blend'} (nine grasps, animated on frames 1-40) and {out / 'precision.png'}")
+    grasp_demo(out)
+    print(f"wrote {out / 'demo.blend'} (nine precision grasps and three wraps, animated), "
+          f"{out / 'precision.png'} and {out / 'wrap.png'}")
 
 
 if __name__ == "__main__":
