@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from .kinematics import THESIS_TM_AXES, THESIS_TR_AXES
 from .model import DOF_INDEX, HandModel
 
 _TABLE = 512
@@ -129,5 +128,3 @@ def thumb_ik(model: HandModel, targets, pad_normals, s, tilt=0.0):
     cosang = np.einsum("...i,...i", pad_base, n_base) / np.maximum(np.linalg.norm(n_base, axis=-1), 1e-12)
     return angles, reachable, within, np.arccos(np.clip(cosang, -1.0, 1.0))
 
-
-__all__ = ["finger_ik", "thumb_ik", "thumb_plane", "THESIS_TM_AXES", "THESIS_TR_AXES"]

@@ -121,13 +121,4 @@ def bone_specs(model: HandModel):
     return specs
 
 
-def euler_channels(model: HandModel, angles):
-    """{bone name: [x, y, z] Euler radians} for one pose (n_dof,) radians."""
-    out = {bone_name(s, model.side): [0.0, 0.0, 0.0] for s in SEGMENTS}
-    for dof in DOF_NAMES:
-        bone, channel, sign = dof_channel(dof, model.side)
-        out[bone][channel] = sign * float(angles[DOF_INDEX[dof]])
-    return out
-
-
 DIGIT_LABELS = {d: d.capitalize() for d in DIGITS}

@@ -255,48 +255,6 @@ class Sphere(_Placed):
         return v * self.radius, v
 
 
-class PointCloudProxy(Surface):
-    """A fast stand-in for a surface while searching: oriented points in a k-d tree.
-
-    The signed distance of p is taken from its nearest sample s with outward normal n:
-    the distance to the tangent plane (p - s) . n near the surface, and |p - s| with the
-    sign of that dot product further out. With samples `spacing` apart the error is of the
-    order of spacing^2 / curvature radius on smooth parts and of the spacing at sharp edges;
-    the planner checks its final candidates on the exact surface.
-    """
-
-    kind = "PROXY"
-
-    def __init__(self, exact: Surface, points, normals, spacing):
-        from scipy.spatial import cKDTree
-        self.exact = exact
-        self.points, self.normals = np.asarray(points, float), _normalize(np.asarray(normals, float))
-        self.spacing = float(spacing)
-        self.tree = cKDTree(self.points)
-        self.centre_of_mass, self.torque_scale, self.extents = exact.centre_of_mass, exact.torque_scale, exact.extents
-
-    def _nearest(self, points):
-        p = np.asarray(points, float)
-        _, i = self.tree.query(p.reshape(-1, 3))
-        return p, i.reshape(p.shape[:-1])
-
-    def sdf(self, points):
-        p, i = self._nearest(points)
-        v = p - self.points[i]
-        along = np.einsum("...i,...i", v, self.normals[i])
-        dist = np.linalg.norm(v, axis=-1)
-        return np.where(dist < 2 * self.spacing, along, np.sign(along) * dist)
-
-    def closest(self, points):
-        p, i = self._nearest(points)
-        n = self.normals[i]
-        along = np.einsum("...i,...i", p - self.points[i], n)
-        return p - along[..., None] * n, n
-
-    def sample(self, n, rng):
-        return self.exact.sample(n, rng)
-
-
 def proxy_for(surface: Surface):
     """The fast search stand-in of a surface: itself when its queries are already cheap."""
     if surface.kind != "MESH":

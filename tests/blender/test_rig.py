@@ -3,10 +3,9 @@ import math
 import bpy
 import numpy as np
 import pytest
-from mathutils import Euler, Matrix
 
 from handshape_addon import api, rig
-from handshape_addon.solver import DOF_INDEX, DOF_NAMES, FINGERS, forward_kinematics, load_model, rig_layout
+from handshape_addon.solver import DOF_INDEX, DOF_NAMES, FINGERS, forward_kinematics, rig_layout
 
 
 def add_hand(**kw):

@@ -117,7 +117,6 @@ def test_bad_hand_length_and_side():
 def test_solver_imports_without_blender():
     import subprocess
     import sys
-    from pathlib import Path
     code = ("import sys; sys.modules['bpy'] = None; sys.modules['mathutils'] = None; "
             "import handshape_addon.solver as s; s.forward_kinematics(s.load_model(), s.load_model().zero_pose())")
     out = subprocess.run([sys.executable, "-c", code], cwd=Path(__file__).resolve().parents[2],
