@@ -130,3 +130,20 @@ def test_mesh_with_holes_wraps_and_warns():
     result = api.wrap(hand, target)
     assert result.warnings and "boundary edges" in result.warnings[0]
     assert bpy.ops.handshape.wrap() == {"FINISHED"}
+
+
+def test_wrap_needs_hand_and_target_and_object_mode():
+    with pytest.raises(RuntimeError, match="No hand"):
+        bpy.ops.handshape.wrap()
+    hand = api.add_hand()
+    with pytest.raises(RuntimeError, match="No target"):
+        bpy.ops.handshape.wrap()
+    with pytest.raises(api.HandshapeError, match="No hand"):
+        api.wrap(None, make("cylinder 4"))
+    before = scene_state()
+    bpy.context.view_layer.objects.active = hand
+    bpy.ops.object.mode_set(mode="POSE")
+    with pytest.raises(RuntimeError, match="Object Mode"):
+        bpy.ops.handshape.wrap()
+    bpy.ops.object.mode_set(mode="OBJECT")
+    assert scene_state() == before
