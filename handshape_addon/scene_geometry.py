@@ -124,13 +124,12 @@ def hand_scale_ok(hand):
 class BVHSurface(Surface):
     """A closed triangle mesh answered by Blender's BVH tree: exact closest points in C.
 
-    Inside/outside comes from the face normal at the closest point; where that is
-    ambiguous (the point sees the face edge-on, near an edge or a vertex), a vote of three
-    rays counting crossings decides. Mass properties come from numpy.
+    Inside/outside comes from the angle-weighted pseudo-normal of the closest feature (the
+    face, an edge or a vertex of the nearest triangle; Baerentzen and Aanaes 2005), exact for
+    closed meshes. Mass properties come from numpy.
     """
 
     kind = "MESH"
-    _RAYS = ((0.3141, 0.5926, 0.7416), (-0.7071, 0.1234, 0.5678), (0.2, -0.9, -0.3))
 
     def __init__(self, vertices, triangles):
         from mathutils import Vector
@@ -156,6 +155,7 @@ class BVHSurface(Surface):
         self.holes = int((uses == 1).sum())
         self.closed = self.holes == 0 and not (uses > 2).any()
         self._corners = corners
+        self._features = self._pseudo_normals(f, corners, edges, len(v))
         if self.closed and self.volume > 0:
             self.centre_of_mass = origin + (tetra[:, None] * rel.sum(axis=1)).sum(axis=0) / (4 * self.volume)
         else:
@@ -168,51 +168,64 @@ class BVHSurface(Surface):
         self.extents = np.sort(np.ptp(centred @ axes, axis=0))[::-1]
         self._tree = BVHTree.FromPolygons([tuple(p) for p in v], [tuple(t) for t in f.tolist()], all_triangles=True)
         self._vector = Vector
-        self._rays = [Vector(d).normalized() for d in self._RAYS]
+
+    def _pseudo_normals(self, f, corners, edges, n_vertices):
+        """(F, 7, 3): per triangle the normals of its face, its edges AB, BC, CA and its corners."""
+        face = self.face_normals
+        key = edges[:, 0] * n_vertices + edges[:, 1]
+        _, edge_id = np.unique(key, return_inverse=True)
+        edge_id = edge_id.reshape(-1, 3)
+        sums = np.column_stack([np.bincount(edge_id.ravel(), np.repeat(face[:, i], 3)) for i in range(3)])
+        edge = sums[edge_id]
+        to_next, to_prev = corners[:, [1, 2, 0]] - corners, corners[:, [2, 0, 1]] - corners
+        angle = np.arctan2(np.linalg.norm(np.cross(to_next, to_prev), axis=2),
+                           np.einsum("fki,fki->fk", to_next, to_prev))
+        weighted = angle[..., None] * face[:, None, :]
+        vsum = np.column_stack([np.bincount(f.ravel(), weighted[..., i].ravel(), n_vertices) for i in range(3)])
+        vertex = vsum[f]
+        feats = np.concatenate([face[:, None], edge, vertex], axis=1)
+        return feats / np.maximum(np.linalg.norm(feats, axis=-1, keepdims=True), 1e-300)
 
     def _nearest(self, points):
         p = np.asarray(points, float)
         flat = p.reshape(-1, 3)
         loc = np.empty_like(flat)
-        nrm = np.empty_like(flat)
+        index = np.empty(len(flat), np.int64)
         find = self._tree.find_nearest
         vec = self._vector
         for i, q in enumerate(flat):
-            l_, n_, _, _ = find(vec(q))
-            loc[i], nrm[i] = l_, n_
-        return p, loc.reshape(p.shape), nrm.reshape(p.shape)
+            l_, _, k, _ = find(vec(q))
+            loc[i], index[i] = l_, k
+        return p, loc.reshape(p.shape), index.reshape(p.shape[:-1])
+
+    def _feature_normals(self, loc, index):
+        """The pseudo-normal of the feature (face, edge, corner) each closest point lies on."""
+        c = self._corners[index]
+        e0, e1, w = c[..., 1, :] - c[..., 0, :], c[..., 2, :] - c[..., 0, :], loc - c[..., 0, :]
+        d00, d01, d11 = (np.einsum("...i,...i", a, b) for a, b in ((e0, e0), (e0, e1), (e1, e1)))
+        d20, d21 = np.einsum("...i,...i", w, e0), np.einsum("...i,...i", w, e1)
+        den = np.maximum(d00 * d11 - d01 * d01, 1e-300)
+        b1, b2 = (d11 * d20 - d01 * d21) / den, (d00 * d21 - d01 * d20) / den
+        b0 = 1 - b1 - b2
+        tol = 1e-6
+        on = np.stack([b0 < tol, b1 < tol, b2 < tol], axis=-1)       # off corner A, B, C
+        feature = np.zeros(index.shape, np.int64)                     # the face
+        edge_of = {(False, False, True): 1, (True, False, False): 2, (False, True, False): 3}  # AB, BC, CA
+        corner_of = {(False, True, True): 4, (True, False, True): 5, (True, True, False): 6}   # A, B, C
+        for pattern, fid in list(edge_of.items()) + list(corner_of.items()):
+            feature = np.where(np.all(on == np.array(pattern), axis=-1), fid, feature)
+        return self._features[index, feature]
 
     def closest(self, points):
-        _, loc, nrm = self._nearest(points)
-        return loc, nrm
-
-    def _inside_by_rays(self, point):
-        votes = 0
-        ray_cast = self._tree.ray_cast
-        for d in self._rays:
-            hits, origin = 0, self._vector(point)
-            for _ in range(256):
-                hit = ray_cast(origin, d)[0]
-                if hit is None:
-                    break
-                hits += 1
-                origin = hit + d * 1e-6
-            votes += hits % 2
-        return votes >= 2
+        _, loc, index = self._nearest(points)
+        return loc, self.face_normals[index]
 
     def sdf(self, points):
-        p, loc, nrm = self._nearest(points)
+        p, loc, index = self._nearest(points)
         v = p - loc
         dist = np.linalg.norm(v, axis=-1)
-        along = np.einsum("...i,...i", v, nrm)
-        sign = np.where(along >= 0, 1.0, -1.0)
-        unsure = (np.abs(along) < 0.3 * dist) & (dist > 1e-7)
-        if unsure.any():
-            flat_sign, flat_p = sign.reshape(-1), p.reshape(-1, 3)
-            for i in np.flatnonzero(unsure.reshape(-1)):
-                flat_sign[i] = -1.0 if self._inside_by_rays(flat_p[i]) else 1.0
-            sign = flat_sign.reshape(sign.shape)
-        return sign * dist
+        along = np.einsum("...i,...i", v, self._feature_normals(loc, index))
+        return np.where(along < 0, -dist, dist)
 
     def sample(self, n, rng):
         tri = rng.choice(len(self.face_areas), size=n, p=self.face_areas / self.area)
@@ -268,7 +281,9 @@ class BVHOverlapQuery:
         flat_h, flat_t = heads.reshape(-1, 3), tails.reshape(-1, 3)
         flat_g = gaps.reshape(-1).copy()
         flat_r = np.broadcast_to(radii, gaps.shape).reshape(-1)
-        for i in np.flatnonzero(flat_g < 5e-3):  # far capsules cannot overlap
+        # The capsule meshes are inscribed in the capsules (within 0.2 mm): farther ones
+        # cannot overlap, so only near ones pay for a tree.
+        for i in np.flatnonzero(flat_g < 0.5e-3):
             if flat_g[i] >= 0 and self._overlaps(flat_h[i], flat_t[i], flat_r[i]):
                 flat_g[i] = -1e-6
         return flat_g.reshape(gaps.shape)

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .geometry_ops import normalize, segment_distance
-from .kinematics import SEGMENTS, capsules
+from .kinematics import SEGMENTS, capsules, finger_frames, segment_length, segment_radius, thumb_frames
 from .model import DOF_INDEX, DOF_NAMES, FINGERS, HandModel
 
 CONTACT_TOL = 1e-3
@@ -159,8 +159,30 @@ def _others_overlap(model, heads, tails, radii, moved):
     return float((radii[a] + radii[b] - d).max()) if len(a) else -np.inf
 
 
+_MIRROR4 = np.diag([1.0, 1.0, -1.0, 1.0])
+
+
+def _digit_segments(model, digit, q, wrist, indices):
+    """(heads, tails) of the given segments of one digit: its kinematics only, not the hand's."""
+    frames = thumb_frames(model, q) if digit == "thumb" else finger_frames(model, digit, q, with_metacarpal=False)
+    if model.side == "LEFT":
+        frames = {k: _MIRROR4 @ v @ _MIRROR4 for k, v in frames.items()}
+    heads, tails = [], []
+    for i in indices:
+        w = wrist @ frames[SEGMENTS[i]]
+        heads.append(w[:3, 3])
+        tails.append(w[:3, 3] + segment_length(model, SEGMENTS[i]) * w[:3, 0])
+    return np.array(heads), np.array(tails)
+
+
 def close_hand(model: HandModel, query, wrist, step=math.radians(2.0)):
-    """Close every joint in JOINT_ORDER from the current (open) pose; returns (angles, stops)."""
+    """Close every joint in JOINT_ORDER from the current (open) pose; returns (angles, stops).
+
+    Each joint sweeps toward flexion in steps of at least `step`, longer where the skin is
+    far from the object: no point of the moving bones travels farther than the gap it had
+    (conservative advancement), so a longer step cannot pass through anything. The first
+    blocked step is bisected back to the contact.
+    """
     q = np.zeros(len(DOF_NAMES))
     for dof, deg in THUMB_PRESHAPE.items():
         q[DOF_INDEX[dof]] = math.radians(deg)
@@ -168,30 +190,41 @@ def close_hand(model: HandModel, query, wrist, step=math.radians(2.0)):
     stops = []
     for dof in JOINT_ORDER:
         i = DOF_INDEX[dof]
+        digit = dof.split("_")[0]
         moved = moved_segments(dof)
+        radii = np.array([segment_radius(model, SEGMENTS[m]) for m in moved])
         hi_limit = model.limits[i, 1]
+        all_heads, all_tails, all_radii = _hand_capsules(model, q, wrist)  # the others stay put
 
-        def blocked(angle):
+        def clearance(angle):
+            """(gap to the object, deepest overlap with the other digits) of the moved bones."""
             trial = q.copy()
             trial[i] = angle
-            heads, tails, radii = _hand_capsules(model, trial, wrist)
-            if query.gaps(heads[moved], tails[moved], radii[moved]).min() < 0:
-                return "object"
-            if _others_overlap(model, heads, tails, radii, moved) > OVERLAP_TOL:
-                return "digit"
-            return None
+            heads, tails = _digit_segments(model, digit, trial, wrist, moved)
+            h, tl = all_heads.copy(), all_tails.copy()
+            h[moved], tl[moved] = heads, tails
+            return query.gaps(heads, tails, radii).min(), _others_overlap(model, h, tl, all_radii, moved)
 
+        def blocked(angle):
+            gap, overlap = clearance(angle)
+            return "object" if gap < 0 else ("digit" if overlap > OVERLAP_TOL else None)
+
+        # The farthest a moved point can be from this joint's axis bounds how far it moves.
+        heads, tails = _digit_segments(model, digit, q, wrist, moved)
+        lever = float(np.max(np.linalg.norm(np.vstack([heads, tails]) - heads[0], axis=1)) + radii.max())
         angle = q[i]
         if blocked(angle):
             stops.append((dof, float(angle), "touching at the start"))
             continue
         reason = "limit"
         while angle < hi_limit:
-            nxt = min(angle + step, hi_limit)
+            gap, overlap = clearance(angle)
+            free = min(gap, OVERLAP_TOL - overlap)
+            nxt = min(angle + max(step, free / lever), hi_limit)
             hit = blocked(nxt)
             if hit:
                 lo, hi = angle, nxt
-                for _ in range(12):  # to a small fraction of a degree: well within 1 mm
+                for _ in range(8):  # 2 degrees / 256: hundredths of a millimetre at the fingertip
                     mid = (lo + hi) / 2
                     if blocked(mid):
                         hi = mid
