@@ -132,7 +132,6 @@ class BVHSurface(Surface):
     kind = "MESH"
 
     def __init__(self, vertices, triangles):
-        from mathutils import Vector
         from mathutils.bvhtree import BVHTree
         v, f = np.asarray(vertices, float), np.asarray(triangles, np.int64)
         corners = v[f]
@@ -166,8 +165,7 @@ class BVHSurface(Surface):
         centred = used - used.mean(axis=0)
         _, axes = np.linalg.eigh(centred.T @ centred)
         self.extents = np.sort(np.ptp(centred @ axes, axis=0))[::-1]
-        self._tree = BVHTree.FromPolygons([tuple(p) for p in v], [tuple(t) for t in f.tolist()], all_triangles=True)
-        self._vector = Vector
+        self._tree = BVHTree.FromPolygons(v.tolist(), f.tolist(), all_triangles=True)
 
     def _pseudo_normals(self, f, corners, edges, n_vertices):
         """(F, 7, 3): per triangle the normals of its face, its edges AB, BC, CA and its corners."""
@@ -188,15 +186,12 @@ class BVHSurface(Surface):
 
     def _nearest(self, points):
         p = np.asarray(points, float)
-        flat = p.reshape(-1, 3)
-        loc = np.empty_like(flat)
-        index = np.empty(len(flat), np.int64)
         find = self._tree.find_nearest
-        vec = self._vector
-        for i, q in enumerate(flat):
-            l_, _, k, _ = find(vec(q))
-            loc[i], index[i] = l_, k
-        return p, loc.reshape(p.shape), index.reshape(p.shape[:-1])
+        # Plain lists in and out: per-point numpy indexing would cost more than the query.
+        hits = [find(q) for q in p.reshape(-1, 3).tolist()]
+        loc = np.array([h[0] for h in hits], float).reshape(p.shape)
+        index = np.fromiter((h[2] for h in hits), np.int64, len(hits)).reshape(p.shape[:-1])
+        return p, loc, index
 
     def _feature_normals(self, loc, index):
         """The pseudo-normal of the feature (face, edge, corner) each closest point lies on."""
@@ -237,12 +232,9 @@ class BVHSurface(Surface):
 
 
 class BVHOverlapQuery:
-    """Skin gaps for the wrap: Blender's BVH overlap test between the posed capsule meshes
-    and the target's tree (built once per wrap), with the distance from the surface.
-
-    A capsule whose mesh overlaps the target's triangles counts as penetrating even if
-    the sampled distance missed it; otherwise its gap is the distance of its axis from
-    the surface minus its radius.
+    """Collision queries for the wrap: skin gaps from the distance of each capsule's axis to
+    the surface (Blender's BVH tree), and Blender's BVH overlap test between the posed
+    capsule meshes and the target's tree (built once per wrap) to confirm every stop.
     """
 
     def __init__(self, surface, verts, tris, model):
@@ -277,13 +269,13 @@ class BVHOverlapQuery:
         return bool(self.tree.overlap(capsule))
 
     def gaps(self, heads, tails, radii):
+        return self._distance.gaps(heads, tails, radii)
+
+    def overlapping(self, heads, tails, radii):
+        """Whether any capsule's mesh overlaps the target's triangles: the final word on a stop.
+
+        The capsule meshes are inscribed in the capsules (within 0.2 mm), so only capsules
+        the distance puts within 0.5 mm of the surface are tested.
+        """
         gaps = self._distance.gaps(heads, tails, radii)
-        flat_h, flat_t = heads.reshape(-1, 3), tails.reshape(-1, 3)
-        flat_g = gaps.reshape(-1).copy()
-        flat_r = np.broadcast_to(radii, gaps.shape).reshape(-1)
-        # The capsule meshes are inscribed in the capsules (within 0.2 mm): farther ones
-        # cannot overlap, so only near ones pay for a tree.
-        for i in np.flatnonzero(flat_g < 0.5e-3):
-            if flat_g[i] >= 0 and self._overlaps(flat_h[i], flat_t[i], flat_r[i]):
-                flat_g[i] = -1e-6
-        return flat_g.reshape(gaps.shape)
+        return any(self._overlaps(heads[i], tails[i], radii[i]) for i in np.flatnonzero(gaps < 0.5e-3))

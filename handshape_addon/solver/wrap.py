@@ -21,7 +21,7 @@ from .model import DOF_INDEX, DOF_NAMES, FINGERS, HandModel
 CONTACT_TOL = 1e-3
 PENETRATION_TOL = 0.5e-3
 OVERLAP_TOL = 1e-3
-SAMPLES = 9
+SAMPLES = 7
 # Closing order (SPEC 4): index, middle, ring, little, then the thumb; in each digit from
 # the palm outward. The thumb first rolls in front of the palm (thumb_tr) so that its
 # flexions close it against the object and not alongside the fingers.
@@ -205,6 +205,12 @@ def close_hand(model: HandModel, query, wrist, step=math.radians(2.0)):
             h[moved], tl[moved] = heads, tails
             return query.gaps(heads, tails, radii).min(), _others_overlap(model, h, tl, all_radii, moved)
 
+        def _moved_capsules(angle):
+            trial = q.copy()
+            trial[i] = angle
+            heads, tails = _digit_segments(model, digit, trial, wrist, moved)
+            return heads, tails, radii
+
         def blocked(angle):
             gap, overlap = clearance(angle)
             return "object" if gap < 0 else ("digit" if overlap > OVERLAP_TOL else None)
@@ -230,12 +236,24 @@ def close_hand(model: HandModel, query, wrist, step=math.radians(2.0)):
                         hi = mid
                     else:
                         lo = mid
-                angle, reason = lo, hit
+                angle, reason = _confirmed(query, _moved_capsules, lo, q[i]), hit
                 break
             angle = nxt
         q[i] = angle
         stops.append((dof, float(angle), reason))
     return q, stops
+
+
+def _confirmed(query, capsules_at, angle, start, tries=20):
+    """Back off a stop until the query's own overlap test (if it has one) agrees it is clear."""
+    overlapping = getattr(query, "overlapping", None)
+    if overlapping is None:
+        return angle
+    for _ in range(tries):
+        if not overlapping(*capsules_at(angle)):
+            return angle
+        angle = max(start, angle - math.radians(0.1))
+    return start
 
 
 def wrap(model: HandModel, surface, query=None, direction=None, step_degrees=2.0, start_point=np.zeros(3)) -> WrapResult:
