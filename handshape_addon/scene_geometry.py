@@ -243,8 +243,9 @@ class BVHOverlapQuery:
         from .solver.geometry import capsule_mesh
         from .solver.kinematics import SEGMENTS, segment_length, segment_radius
         from .solver.wrap import SurfaceQuery
-        self.tree = BVHTree.FromPolygons([tuple(v) for v in verts], [tuple(t) for t in np.asarray(tris).tolist()],
-                                         all_triangles=True)
+        # The surface's own tree when it has one: the target's tree is built once per wrap.
+        self.tree = getattr(surface, "_tree", None) or BVHTree.FromPolygons(
+            np.asarray(verts, float).tolist(), np.asarray(tris).tolist(), all_triangles=True)
         self._distance = SurfaceQuery(surface)
         self._meshes = {}
         for s in SEGMENTS:
