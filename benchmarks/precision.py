@@ -23,16 +23,15 @@ from pathlib import Path
 
 import numpy as np
 import scipy
-from scipy.optimize import minimize
 from scipy.spatial.transform import Rotation
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-from handshape_addon.solver import (DOF_INDEX, DOF_NAMES, SEGMENTS, forward_kinematics, load_model,  # noqa: E402
-                                    segment_radius)
+from handshape_addon.solver import (DOF_INDEX, DOF_NAMES, forward_kinematics, load_model,  # noqa: E402
+                                    )
 from handshape_addon.solver import planner  # noqa: E402
-from handshape_addon.solver.geometry_ops import axis_angle, normalize, segment_distance, transform_points  # noqa: E402
 from handshape_addon.solver.mesh_surface import MeshSurface  # noqa: E402
+from handshape_addon.solver.polish import FREE_DOFS, TRANSLATION_UNIT, GraspPenalty  # noqa: E402
 from handshape_addon.solver.surface import Box, Cylinder, Sphere  # noqa: E402
 
 CENTRE = (0.3, 0.05, 0.0)
@@ -140,27 +139,12 @@ def run_planner(model, surface, grasp, repeats):
 
 # -- the baseline: one generic optimiser over the whole pose ----------------------------------
 #
-# Variables: every joint DOF but the DIPs (set to dip_per_pip x PIP, so the coupling holds by
-# construction), the wrist translation in decimetres (so that a step in it weighs about as
-# much as a step of a radian in an angle: L-BFGS is sensitive to scaling) and the wrist
-# rotation vector. The penalty has one term per planner constraint, each a squared violation
-# in units of its tolerance and aimed a little inside it, so a total below 1 means the pose
-# meets every one of them. Left out: the approach path (open hand clear of the object),
-# which needs the planner's preshape sweep, and the opposition chord passing through the
-# object, a yes/no test with no gradient; validation still checks both. Grasp quality is
-# not optimised either: the baseline looks for any valid pose.
-#
-# L-BFGS-B rather than SLSQP: with the constraints folded into the penalty only box bounds
-# (joint limits) remain, which L-BFGS-B handles natively at O(n) cost per iteration, where
-# SLSQP solves a dense QP each iteration and gains nothing without general constraints.
-# The gradient is by forward differences, all 23 perturbed poses in one vectorised call:
-# cheaper than scipy's one-by-one differences, so the comparison favours the baseline.
+# The penalty and its L-BFGS-B minimisation are the solver's own (handshape_addon/solver/
+# polish.py, where the planner uses them to polish candidates when its search finds none
+# valid); here they run alone from random starts, as a generic optimiser would.
 
-FREE_DOFS = [i for i, name in enumerate(DOF_NAMES) if not name.endswith("_dip")]
-TRANSLATION_UNIT = 0.1
 RESTARTS = 5
 MAXITER = 150
-FD_STEP = 1e-6
 FEASIBLE = 0.25   # the best restart is taken as soon as one gets this far inside the tolerances
 # A relaxed, half-open precision preshape (degrees), the centre of the random starts.
 PRESHAPE = {"index_mcp": 30, "index_pip": 35, "middle_mcp": 35, "middle_pip": 40, "ring_mcp": 40, "ring_pip": 45,
@@ -169,72 +153,7 @@ PRESHAPE = {"index_mcp": 30, "index_pip": 35, "middle_mcp": 35, "middle_pip": 40
 START_NOISE = math.radians(12.0)
 
 
-class Baseline:
-    def __init__(self, model, surface, grasp):
-        self.model, self.surface, self.grasp = model, surface, grasp
-        self.digits = planner.GRASPS[grasp]
-        self.contact_idx = [SEGMENTS.index(planner.contact_segment(grasp, d)) for d in self.digits]
-        self.radii = np.array([segment_radius(model, s) for s in SEGMENTS])
-        centre = np.asarray(surface.centre_of_mass)
-        reach = 0.3 / TRANSLATION_UNIT
-        self.bounds = ([tuple(model.limits[i]) for i in FREE_DOFS]
-                       + [(c / TRANSLATION_UNIT - reach, c / TRANSLATION_UNIT + reach) for c in centre]
-                       # A little beyond pi so the rotation vector never sticks at a bound.
-                       + [(-4.0, 4.0)] * 3)
-        self.lower, self.upper = np.array(self.bounds).T
-
-    def decode(self, x):
-        q = np.zeros((len(x), len(DOF_NAMES)))
-        q[:, FREE_DOFS] = x[:, :len(FREE_DOFS)]
-        q = self.model.couple_dip(q)
-        rotvec = x[:, -3:]
-        wrist = np.zeros((len(x), 4, 4))
-        wrist[:, :3, :3] = axis_angle(rotvec, np.linalg.norm(rotvec, axis=1))
-        wrist[:, :3, 3] = x[:, -6:-3] * TRANSLATION_UNIT
-        wrist[:, 3, 3] = 1.0
-        return q, wrist
-
-    def penalty(self, x):
-        """Penalties (B,) of poses x (B, 23)."""
-        model, surface = self.model, self.surface
-        q, wrist = self.decode(x)
-        pose = forward_kinematics(model, q)
-        heads = transform_points(wrist[:, None], np.stack([pose.head(s) for s in SEGMENTS], -2))
-        tails = transform_points(wrist[:, None], np.stack([pose.tail(s) for s in SEGMENTS], -2))
-        gaps, nearest = planner.segment_gaps(surface, heads, tails, self.radii)
-        contact_near = nearest[:, self.contact_idx]
-        points, normals = surface.closest(contact_near)
-        total = ((gaps[:, self.contact_idx] / planner.GAP_TOL) ** 2).sum(axis=1)
-        total += ((np.maximum(-gaps, 0.0) / planner.PENETRATION_TOL) ** 2).sum(axis=1)
-
-        pairs = planner._OVERLAP_PAIRS
-        a, b = pairs[:, 0], pairs[:, 1]
-        overlap = self.radii[a] + self.radii[b] - segment_distance(heads[:, a], tails[:, a], heads[:, b], tails[:, b])
-        total += ((np.maximum(overlap, 0.0) / planner.OVERLAP_TOL) ** 2).sum(axis=1)
-
-        opp = planner._opposition(surface, points, normals, wrist)
-        margin = math.radians(5.0)
-        for angle in (opp["thumb_angle"], opp["finger_angle"]):
-            total += (np.maximum(angle - (planner.OPPOSITION_TOL - margin), 0.0) / margin) ** 2
-
-        # The validator's pad-side test: the surface seen from the contact axis lies on the pad side.
-        pad_out = np.stack([planner._contact_frames(model, self.grasp, pose, d, 0.5)[1] for d in self.digits], 1)
-        pad_out = np.einsum("nij,ndj->ndi", wrist[:, :3, :3], pad_out)
-        toward = normalize(points - contact_near)
-        pad_angle = np.arccos(np.clip(np.einsum("ndi,ndi->nd", toward, pad_out), -1, 1))
-        total += ((np.maximum(pad_angle - (planner.PAD_CONE - margin), 0.0) / margin) ** 2).sum(axis=1)
-
-        for first, second, lo, hi in model.mcp_difference:
-            d = q[:, DOF_INDEX[f"{first}_mcp"]] - q[:, DOF_INDEX[f"{second}_mcp"]]
-            total += (np.maximum(lo + margin - d, 0.0) / margin) ** 2 + (np.maximum(d - hi + margin, 0.0) / margin) ** 2
-        return total
-
-    def value_and_gradient(self, x):
-        step = np.where(x + FD_STEP <= self.upper, FD_STEP, -FD_STEP)
-        batch = np.vstack([x, x + np.diag(step)])
-        f = self.penalty(batch)
-        return f[0], (f[1:] - f[0]) / step
-
+class Baseline(GraspPenalty):
     def start(self, rng):
         """A random start: the preshape with noise, any orientation, the object between thumb and index."""
         q = np.zeros(len(DOF_NAMES))
@@ -253,11 +172,10 @@ class Baseline:
         rng = np.random.default_rng(seed)
         best_x, best_f, iterations = None, np.inf, 0
         for _ in range(RESTARTS):
-            result = minimize(self.value_and_gradient, self.start(rng), jac=True, method="L-BFGS-B",
-                              bounds=self.bounds, options={"maxiter": MAXITER})
-            iterations += result.nit
-            if result.fun < best_f:
-                best_x, best_f = result.x, result.fun
+            x, f, nit = self.minimise(self.start(rng), MAXITER)
+            iterations += nit
+            if f < best_f:
+                best_x, best_f = x, f
             if best_f < FEASIBLE:
                 break
         q, wrist = self.decode(best_x[None])

@@ -51,6 +51,7 @@ ROLLS = 10
 PAIRS = 24
 REFINE = 32
 REFINE_BATCH = 12
+POLISHED = 3
 SAMPLES_PER_SEGMENT = 9
 LINE_CONTACT = 0.3e-3
 
@@ -163,6 +164,13 @@ def plan(model: HandModel, surface, grasp="PINCH", mu=0.5, ranking="EPSILON", ca
                                scored=candidates)
         if sum(c.valid for c in evaluated) >= candidates:
             break
+    if not any(c.valid for c in evaluated):
+        # The structured search found nothing valid: polish its least bad candidates with a
+        # generic local optimisation of the whole pose (solver/polish.py), then validate.
+        from .polish import polish
+        least_bad = sorted(evaluated, key=lambda c: (len(c.failures), c.metrics["u"]))[:POLISHED]
+        q, wrist = polish(model, surface, grasp, least_bad)
+        evaluated += _evaluate(model, exact, grasp, q, wrist, mu, search_surface=surface, scored=candidates)
     _score(evaluated, exact, mu, candidates)
     ranked = _rank(evaluated, ranking, candidates)
     reason = None

@@ -13,12 +13,10 @@ from handshape_addon.solver.planner import GAP_TOL, PENETRATION_TOL
 SIZES = {"thin": (0.015, 0.02), "medium": (0.04, 0.045), "thick": (0.07, 0.07)}
 SHAPES = ("BOX", "CYLINDER", "SPHERE")
 # Cases where the planner finds no valid grasp: it must refuse, name the constraints that
-# failed most and leave the rig as it was. Not shown infeasible: five fingertips side by side
-# (skins 13-19 mm wide, overlapping at most 1 mm) must all touch the far side of a 1.5-4.5 cm
-# object while their centroid opposes the thumb; the search finds no such pose. Listed so a
+# failed most and leave the rig as it was. Not shown infeasible (a generic optimiser from
+# random starts finds the 1.5 cm cylinder; nothing found the 2 cm sphere): listed so a
 # planner that solves them fails here and the list shrinks.
-UNSOLVED = {("CYLINDER", "thin", "FIVE_FINGER"), ("SPHERE", "thin", "FIVE_FINGER"),
-            ("SPHERE", "medium", "FIVE_FINGER"), ("BOX", "thick", "FIVE_FINGER")}
+UNSOLVED = {("CYLINDER", "thin", "FIVE_FINGER"), ("SPHERE", "thin", "FIVE_FINGER")}
 
 
 def make(shape, size, location=(0.3, 0.05, 0.0), rotation=(0.0, 0.0, 0.0)):

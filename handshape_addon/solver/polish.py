@@ -1,0 +1,111 @@
+"""A local, generic polish of a whole grasp pose: the planner's constraints as one penalty.
+
+The planner's search is structured (opposition library, analytic IK, closing); when none of
+its candidates is valid, the best of them are polished by minimising this penalty over all
+joint DOFs and the wrist pose at once (L-BFGS-B). The same penalty, from random starts, is
+the generic-optimiser baseline of benchmarks/precision.py.
+
+Variables: every joint DOF but the DIPs (set to dip_per_pip x PIP, so the coupling holds by
+construction), the wrist translation in decimetres (so a step in it weighs about as much as
+a radian of an angle: L-BFGS is sensitive to scaling) and the wrist rotation vector. One
+penalty term per planner constraint, each a squared violation in units of its tolerance and
+aimed a little inside it, so a total below 1 means every one is met. Not in the penalty:
+the approach path and the opposition chord crossing the object (yes/no tests without a
+gradient); validation checks both. L-BFGS-B because with the constraints in the penalty only
+box bounds (the joint limits) remain; the gradient is by forward differences, all perturbed
+poses in one vectorised call.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import planner
+from .geometry_ops import axis_angle, normalize, segment_distance, transform_points
+from .kinematics import SEGMENTS, forward_kinematics, segment_radius
+from .model import DOF_INDEX, DOF_NAMES
+
+FREE_DOFS = [i for i, name in enumerate(DOF_NAMES) if not name.endswith("_dip")]
+TRANSLATION_UNIT = 0.1
+FD_STEP = 1e-6
+MARGIN = math.radians(5.0)
+
+
+class GraspPenalty:
+    def __init__(self, model, surface, grasp):
+        self.model, self.surface, self.grasp = model, surface, grasp
+        self.digits = planner.GRASPS[grasp]
+        self.contact_idx = [SEGMENTS.index(planner.contact_segment(grasp, d)) for d in self.digits]
+        self.radii = np.array([segment_radius(model, s) for s in SEGMENTS])
+        centre = np.asarray(surface.centre_of_mass)
+        reach = 0.3 / TRANSLATION_UNIT
+        self.bounds = ([tuple(model.limits[i]) for i in FREE_DOFS]
+                       + [(c / TRANSLATION_UNIT - reach, c / TRANSLATION_UNIT + reach) for c in centre]
+                       # A little beyond pi so the rotation vector never sticks at a bound.
+                       + [(-4.0, 4.0)] * 3)
+        self.lower, self.upper = np.array(self.bounds).T
+
+    def encode(self, q, wrist):
+        from scipy.spatial.transform import Rotation
+        x = np.concatenate([q[FREE_DOFS], wrist[:3, 3] / TRANSLATION_UNIT, Rotation.from_matrix(wrist[:3, :3]).as_rotvec()])
+        return np.clip(x, self.lower, self.upper)
+
+    def decode(self, x):
+        q = np.zeros((len(x), len(DOF_NAMES)))
+        q[:, FREE_DOFS] = x[:, :len(FREE_DOFS)]
+        q = self.model.couple_dip(q)
+        rotvec = x[:, -3:]
+        wrist = np.zeros((len(x), 4, 4))
+        wrist[:, :3, :3] = axis_angle(rotvec, np.linalg.norm(rotvec, axis=1))
+        wrist[:, :3, 3] = x[:, -6:-3] * TRANSLATION_UNIT
+        wrist[:, 3, 3] = 1.0
+        return q, wrist
+
+    def penalty(self, x):
+        """Penalties (B,) of poses x (B, n_free + 6)."""
+        model, surface = self.model, self.surface
+        q, wrist = self.decode(x)
+        pose = forward_kinematics(model, q)
+        heads = transform_points(wrist[:, None], np.stack([pose.head(s) for s in SEGMENTS], -2))
+        tails = transform_points(wrist[:, None], np.stack([pose.tail(s) for s in SEGMENTS], -2))
+        gaps, nearest = planner.segment_gaps(surface, heads, tails, self.radii)
+        contact_near = nearest[:, self.contact_idx]
+        points, normals = surface.closest(contact_near)
+        total = ((gaps[:, self.contact_idx] / planner.GAP_TOL) ** 2).sum(axis=1)
+        total += ((np.maximum(-gaps, 0.0) / planner.PENETRATION_TOL) ** 2).sum(axis=1)
+        a, b = planner._OVERLAP_PAIRS[:, 0], planner._OVERLAP_PAIRS[:, 1]
+        overlap = self.radii[a] + self.radii[b] - segment_distance(heads[:, a], tails[:, a], heads[:, b], tails[:, b])
+        total += ((np.maximum(overlap, 0.0) / planner.OVERLAP_TOL) ** 2).sum(axis=1)
+        opp = planner._opposition(surface, points, normals, wrist)
+        for angle in (opp["thumb_angle"], opp["finger_angle"]):
+            total += (np.maximum(angle - (planner.OPPOSITION_TOL - MARGIN), 0.0) / MARGIN) ** 2
+        # The validator's pad-side test: the surface seen from the contact axis lies on the pad side.
+        pad_out = np.stack([planner._contact_frames(model, self.grasp, pose, d, 0.5)[1] for d in self.digits], 1)
+        pad_out = np.einsum("nij,ndj->ndi", wrist[:, :3, :3], pad_out)
+        toward = normalize(points - contact_near)
+        pad_angle = np.arccos(np.clip(np.einsum("ndi,ndi->nd", toward, pad_out), -1, 1))
+        total += ((np.maximum(pad_angle - (planner.PAD_CONE - MARGIN), 0.0) / MARGIN) ** 2).sum(axis=1)
+        for first, second, lo, hi in model.mcp_difference:
+            d = q[:, DOF_INDEX[f"{first}_mcp"]] - q[:, DOF_INDEX[f"{second}_mcp"]]
+            total += (np.maximum(lo + MARGIN - d, 0.0) / MARGIN) ** 2 + (np.maximum(d - hi + MARGIN, 0.0) / MARGIN) ** 2
+        return total
+
+    def value_and_gradient(self, x):
+        step = np.where(x + FD_STEP <= self.upper, FD_STEP, -FD_STEP)
+        batch = np.vstack([x, x + np.diag(step)])
+        f = self.penalty(batch)
+        return f[0], (f[1:] - f[0]) / step
+
+    def minimise(self, x0, maxiter=150):
+        from scipy.optimize import minimize
+        result = minimize(self.value_and_gradient, x0, jac=True, method="L-BFGS-B", bounds=self.bounds,
+                          options={"maxiter": maxiter})
+        return result.x, float(result.fun), int(result.nit)
+
+
+def polish(model, surface, grasp, candidates, maxiter=150):
+    """Polished (q (K, n_dof), wrist (K, 4, 4)) of the given planner candidates."""
+    problem = GraspPenalty(model, surface, grasp)
+    xs = [problem.minimise(problem.encode(c.angles, c.wrist), maxiter)[0] for c in candidates]
+    return problem.decode(np.array(xs))
