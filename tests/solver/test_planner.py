@@ -83,3 +83,14 @@ def test_reach_keys_stay_out_of_the_object():
                              cand.standoff, 1, 40)
     assert worst <= 2e-3 and [k.frame for k in keys] == sorted({k.frame for k in keys})
     assert penetration(model, surface, cand.angles[None], cand.wrist[None])[0] <= planner.PENETRATION_TOL + 1e-4
+
+
+def test_polish_finds_what_the_search_misses():
+    # Five fingertips around a 4.5 cm ball: the structured search finds no valid candidate
+    # here; the whole-pose polish of its least bad ones does.
+    model = load_model()
+    surface = Sphere([0.3, 0.05, 0.0], 0.0225)
+    result = planner.plan(model, surface, "FIVE_FINGER")
+    assert result.valid, result.reason
+    heads, tails, radii = world_capsules(model, result.best)
+    assert sampled_gaps(surface, heads, tails, radii).min() >= -planner.PENETRATION_TOL - 1e-4
