@@ -23,15 +23,14 @@ from pathlib import Path
 
 import numpy as np
 import scipy
-from scipy.spatial.transform import Rotation
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-from handshape_addon.solver import (DOF_INDEX, DOF_NAMES, forward_kinematics, load_model,  # noqa: E402
+from handshape_addon.solver import (load_model,  # noqa: E402
                                     )
 from handshape_addon.solver import planner  # noqa: E402
 from handshape_addon.solver.mesh_surface import MeshSurface  # noqa: E402
-from handshape_addon.solver.polish import FREE_DOFS, TRANSLATION_UNIT, GraspPenalty  # noqa: E402
+from handshape_addon.solver.polish import GraspPenalty  # noqa: E402
 from handshape_addon.solver.surface import Box, Cylinder, Sphere  # noqa: E402
 
 CENTRE = (0.3, 0.05, 0.0)
@@ -146,33 +145,13 @@ def run_planner(model, surface, grasp, repeats):
 RESTARTS = 5
 MAXITER = 150
 FEASIBLE = 0.25   # the best restart is taken as soon as one gets this far inside the tolerances
-# A relaxed, half-open precision preshape (degrees), the centre of the random starts.
-PRESHAPE = {"index_mcp": 30, "index_pip": 35, "middle_mcp": 35, "middle_pip": 40, "ring_mcp": 40, "ring_pip": 45,
-            "little_mcp": 45, "little_pip": 50, "little_abd": 8,
-            "thumb_tr": 60, "thumb_tm": 15, "thumb_mcp": 20, "thumb_ip": 25}
-START_NOISE = math.radians(12.0)
-
-
 class Baseline(GraspPenalty):
-    def start(self, rng):
-        """A random start: the preshape with noise, any orientation, the object between thumb and index."""
-        q = np.zeros(len(DOF_NAMES))
-        for name, degrees in PRESHAPE.items():
-            q[DOF_INDEX[name]] = math.radians(degrees)
-        q = self.model.couple_dip(self.model.clamp(q + rng.uniform(-START_NOISE, START_NOISE, q.shape)))
-        pose = forward_kinematics(self.model, q)
-        aperture = (pose.fingertip("thumb") + pose.fingertip("index")) / 2
-        rotation = Rotation.random(random_state=rng)
-        translation = np.asarray(self.surface.centre_of_mass) - rotation.apply(aperture) + rng.normal(0, 0.005, 3)
-        x = np.concatenate([q[FREE_DOFS], translation / TRANSLATION_UNIT, rotation.as_rotvec()])
-        return np.clip(x, self.lower, self.upper)
-
     def solve(self, seed):
         """The lowest-penalty pose over the restarts, judged by the planner's own validation."""
         rng = np.random.default_rng(seed)
         best_x, best_f, iterations = None, np.inf, 0
         for _ in range(RESTARTS):
-            x, f, nit = self.minimise(self.start(rng), MAXITER)
+            x, f, nit = self.minimise(self.random_start(rng), MAXITER)
             iterations += nit
             if f < best_f:
                 best_x, best_f = x, f

@@ -52,6 +52,7 @@ PAIRS = 24
 REFINE = 32
 REFINE_BATCH = 12
 POLISHED = 3
+RANDOM_STARTS = 4
 SAMPLES_PER_SEGMENT = 9
 LINE_CONTACT = 0.3e-3
 
@@ -170,6 +171,12 @@ def plan(model: HandModel, surface, grasp="PINCH", mu=0.5, ranking="EPSILON", ca
         from .polish import polish
         least_bad = sorted(evaluated, key=lambda c: (len(c.failures), c.metrics["u"]))[:POLISHED]
         q, wrist = polish(model, surface, grasp, least_bad)
+        evaluated += _evaluate(model, exact, grasp, q, wrist, mu, search_surface=surface, scored=candidates)
+    if not any(c.valid for c in evaluated):
+        # Last resort, as a generic optimiser would: whole-pose minimisations from a few
+        # seeded random starts around a relaxed preshape.
+        from .polish import from_random_starts
+        q, wrist = from_random_starts(model, surface, grasp, rng, RANDOM_STARTS)
         evaluated += _evaluate(model, exact, grasp, q, wrist, mu, search_surface=surface, scored=candidates)
     _score(evaluated, exact, mu, candidates)
     ranked = _rank(evaluated, ranking, candidates)

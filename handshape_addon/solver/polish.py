@@ -27,6 +27,11 @@ from .kinematics import SEGMENTS, forward_kinematics, segment_radius
 from .model import DOF_INDEX, DOF_NAMES
 
 FREE_DOFS = [i for i, name in enumerate(DOF_NAMES) if not name.endswith("_dip")]
+# A relaxed, half-open precision preshape (degrees), the centre of the random starts.
+PRESHAPE = {"index_mcp": 30, "index_pip": 35, "middle_mcp": 35, "middle_pip": 40, "ring_mcp": 40, "ring_pip": 45,
+            "little_mcp": 45, "little_pip": 50, "little_abd": 8,
+            "thumb_tr": 60, "thumb_tm": 15, "thumb_mcp": 20, "thumb_ip": 25}
+START_NOISE = math.radians(12.0)
 TRANSLATION_UNIT = 0.1
 FD_STEP = 1e-6
 MARGIN = math.radians(5.0)
@@ -49,6 +54,20 @@ class GraspPenalty:
     def encode(self, q, wrist):
         from scipy.spatial.transform import Rotation
         x = np.concatenate([q[FREE_DOFS], wrist[:3, 3] / TRANSLATION_UNIT, Rotation.from_matrix(wrist[:3, :3]).as_rotvec()])
+        return np.clip(x, self.lower, self.upper)
+
+    def random_start(self, rng):
+        """The preshape with noise, any orientation, the object between thumb and index."""
+        from scipy.spatial.transform import Rotation
+        q = np.zeros(len(DOF_NAMES))
+        for name, degrees in PRESHAPE.items():
+            q[DOF_INDEX[name]] = math.radians(degrees)
+        q = self.model.couple_dip(self.model.clamp(q + rng.uniform(-START_NOISE, START_NOISE, q.shape)))
+        pose = forward_kinematics(self.model, q)
+        aperture = (pose.fingertip("thumb") + pose.fingertip("index")) / 2
+        rotation = Rotation.random(random_state=rng)
+        translation = np.asarray(self.surface.centre_of_mass) - rotation.apply(aperture) + rng.normal(0, 0.005, 3)
+        x = np.concatenate([q[FREE_DOFS], translation / TRANSLATION_UNIT, rotation.as_rotvec()])
         return np.clip(x, self.lower, self.upper)
 
     def decode(self, x):
@@ -108,4 +127,11 @@ def polish(model, surface, grasp, candidates, maxiter=150):
     """Polished (q (K, n_dof), wrist (K, 4, 4)) of the given planner candidates."""
     problem = GraspPenalty(model, surface, grasp)
     xs = [problem.minimise(problem.encode(c.angles, c.wrist), maxiter)[0] for c in candidates]
+    return problem.decode(np.array(xs))
+
+
+def from_random_starts(model, surface, grasp, rng, starts, maxiter=150):
+    """Poses (q (K, n_dof), wrist (K, 4, 4)) minimised from `starts` random whole-pose starts."""
+    problem = GraspPenalty(model, surface, grasp)
+    xs = [problem.minimise(problem.random_start(rng), maxiter)[0] for _ in range(starts)]
     return problem.decode(np.array(xs))

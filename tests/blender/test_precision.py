@@ -13,10 +13,11 @@ from handshape_addon.solver.planner import GAP_TOL, PENETRATION_TOL
 SIZES = {"thin": (0.015, 0.02), "medium": (0.04, 0.045), "thick": (0.07, 0.07)}
 SHAPES = ("BOX", "CYLINDER", "SPHERE")
 # Cases where the planner finds no valid grasp: it must refuse, name the constraints that
-# failed most and leave the rig as it was. Not shown infeasible (a generic optimiser from
-# random starts finds the 1.5 cm cylinder; nothing found the 2 cm sphere): listed so a
-# planner that solves them fails here and the list shrinks.
-UNSOLVED = {("CYLINDER", "thin", "FIVE_FINGER"), ("SPHERE", "thin", "FIVE_FINGER")}
+# failed most and leave the rig as it was. Five fingertip pads (skins 13-15 mm across,
+# overlapping at most 1 mm) around a 2 cm ball, their centroid opposing the thumb: neither the
+# planner, its polish nor random-start optimisation finds one. Not proven infeasible, so
+# listed: a planner that solves it fails here and the list shrinks.
+UNSOLVED = {("SPHERE", "thin", "FIVE_FINGER")}
 
 
 def make(shape, size, location=(0.3, 0.05, 0.0), rotation=(0.0, 0.0, 0.0)):
