@@ -18,6 +18,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import tomllib
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent
@@ -121,6 +122,10 @@ def cmd_test(args):
         stage("real Blender 4.3: blender -b tests", ["bash", script, "run", "blender", "-b", "--factory-startup",
                                                      "--python", "tests/blender_main.py", "--", *pytest_args,
                                                      "tests/blender"])
+        version = tomllib.loads((ROOT / "blender_manifest.toml").read_text())["version"]
+        stage("real Blender 4.3: install the zip, blender -b --command handshape",
+              ["bash", script, "run", "blender", "-b", "--factory-startup", "--python-exit-code", "1", "--python",
+               "tests/packaging/real_blender_command.py", "--", f"dist/handshape-{version}-linux_x64.zip"])
     elif args.real_blender == "require":
         results.append(("real Blender (needs root and real-blender.sh)", 1, 0.0))
     else:

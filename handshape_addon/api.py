@@ -477,3 +477,23 @@ def wrap(hand, target, approach="PALM_NORMAL", direction=(0.0, 0.0, -1.0), step_
     hs.wrap_message = "; ".join(result.warnings)
     context.scene.frame_set(frame_end)
     return result
+
+
+# -- previews ---------------------------------------------------------------------------------
+
+def render_preview(hand, target, filepath, views=("FRONT", "SIDE", "TOP"), context=None):
+    """Workbench contact sheet (front, side, top) of the hand and target at the current frame."""
+    from pathlib import Path
+
+    from . import preview
+    context = _context(context)
+    _check_grasp_inputs(hand, target)
+    order = [v for v in ("FRONT", "SIDE", "TOP") if v in set(views)]
+    if not order:
+        raise HandshapeError("Pick at least one view: FRONT, SIDE or TOP")
+    path = Path(filepath)
+    if path.suffix.lower() != ".png":
+        raise HandshapeError(f"Preview file {filepath!r} must end in .png")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    preview.render_grasp_preview(context, hand, target, str(path), order)
+    return str(path)

@@ -173,6 +173,7 @@ def _add_skin(context, arm, spec, material, created):
     # A bone child sits at the bone's tail: move it back so its mesh is in bone space.
     obj.matrix_parent_inverse = Matrix.Translation(Vector((0.0, -spec.length, 0.0)))
     obj.hide_select = True
+    obj.color = SKIN_COLOR  # for Workbench's object colours (previews), like the material's
     obj.handshape.skin_of = spec.name
     return obj
 

@@ -18,6 +18,7 @@ from mathutils import Vector  # noqa: E402
 
 import handshape_addon  # noqa: E402
 from handshape_addon import api, rig  # noqa: E402
+from handshape_addon.preview import contact_sheet, label, render_views, render_workbench  # noqa: E402
 
 # A relaxed precision preshape: fingers curled progressively toward the little finger,
 # the thumb rolled in front of the palm toward the index pad.
@@ -47,38 +48,9 @@ def frame_camera(scene, objects, direction=Vector((1.0, 0.8, 0.45)), margin=0.75
     return cam
 
 
-def render_workbench(scene, filepath, size=(1280, 800)):
-    scene.render.engine = "BLENDER_WORKBENCH"
-    scene.render.resolution_x, scene.render.resolution_y = size
-    scene.render.resolution_percentage = 100
-    shading = scene.display.shading
-    shading.light = "STUDIO"
-    shading.color_type = "MATERIAL"
-    shading.show_cavity = True
-    shading.show_shadows = True
-    scene.render.film_transparent = False
-    scene.render.image_settings.file_format = "PNG"
-    scene.render.filepath = str(filepath)
-    bpy.ops.render.render(write_still=True)
-
-
 SHEET_OBJECTS = (("BOX", (0.04, 0.06, 0.08), "box 4 cm"), ("CYLINDER", (0.04, 0.04, 0.10), "cylinder 4 cm"),
                  ("SPHERE", (0.045,) * 3, "sphere 4.5 cm"))
 SHEET_GRASPS = ("PINCH", "TRIPOD", "FIVE_FINGER")
-VIEWS = {"front": (0.0, -1.0, 0.0), "side": (1.0, 0.0, 0.0), "top": (0.0, 0.0, 1.0)}
-
-
-def label(scene, text, location, size=0.011):
-    curve = bpy.data.curves.new(f"Label {text}", "FONT")
-    curve.body = text
-    curve.size = size
-    curve.align_x = "CENTER"
-    obj = bpy.data.objects.new(f"Label {text}", curve)
-    obj.location = location
-    obj.rotation_euler = (math.pi / 2, 0.0, 0.0)  # faces the front view
-    obj.color = (0.1, 0.1, 0.1, 1.0)
-    scene.collection.objects.link(obj)
-    return obj
 
 
 def grasp_pairs(scene, spacing=0.6):
@@ -100,53 +72,6 @@ def grasp_pairs(scene, spacing=0.6):
             pairs.append((hand, target, f"{grasp.replace('_', ' ').lower()}, {name}"
                                         f"{'' if result.valid else ' (none valid)'}"))
     return pairs
-
-
-def render_views(scene, objects, filepath_stem, size=300):
-    """Front, side and top orthographic Workbench renders framing `objects`; returns the PNG paths."""
-    points = [o.matrix_world @ Vector(c) for o in objects for c in o.bound_box]
-    lo = Vector(tuple(min(p[i] for p in points) for i in range(3)))
-    hi = Vector(tuple(max(p[i] for p in points) for i in range(3)))
-    centre, extent = (lo + hi) / 2, max((hi - lo)[:]) * 1.35
-    cam_data = bpy.data.cameras.new("Sheet Camera")
-    cam_data.type = "ORTHO"
-    cam_data.ortho_scale = extent
-    cam = bpy.data.objects.new("Sheet Camera", cam_data)
-    scene.collection.objects.link(cam)
-    scene.camera = cam
-    paths = []
-    for view, direction in VIEWS.items():
-        d = Vector(direction)
-        cam.location = centre + d * 2.0
-        # The camera's Y is its up; looking straight down, world Y is up in the picture.
-        cam.rotation_euler = (0.0, 0.0, 0.0) if view == "top" else (-d).to_track_quat("-Z", "Y").to_euler()
-        path = f"{filepath_stem}_{view}.png"
-        render_workbench(scene, path, (size, size))
-        paths.append(path)
-    bpy.data.objects.remove(cam)
-    return paths
-
-
-def contact_sheet(paths_by_row, out_path):
-    """Tile rows of equally sized PNGs into one PNG (through Blender's image API)."""
-    import numpy as np
-    rows = []
-    for paths in paths_by_row:
-        tiles = []
-        for p in paths:
-            img = bpy.data.images.load(p)
-            w, h = img.size
-            tiles.append(np.array(img.pixels[:]).reshape(h, w, 4))
-            bpy.data.images.remove(img)
-        rows.append(np.concatenate(tiles, axis=1))
-    sheet = np.concatenate(rows[::-1], axis=0)  # Blender images start at the bottom row
-    h, w = sheet.shape[:2]
-    img = bpy.data.images.new("Contact Sheet", w, h, alpha=True)
-    img.pixels = sheet.ravel()
-    img.filepath_raw = str(out_path)
-    img.file_format = "PNG"
-    img.save()
-    bpy.data.images.remove(img)
 
 
 WRAP_OBJECTS = (("CYLINDER", (0.04, 0.04, 0.15), "cylinder 4 cm"), ("BOX", (0.04, 0.04, 0.12), "box 4 x 4 x 12 cm"),

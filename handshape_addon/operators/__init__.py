@@ -1,6 +1,6 @@
-from . import grasp, hand
+from . import grasp, hand, preview
 
-modules = (hand, grasp)
+modules = (hand, grasp, preview)
 
 
 def register():

@@ -1,0 +1,36 @@
+"""Render a contact-sheet preview of the current grasp."""
+import bpy
+from bpy.props import EnumProperty, StringProperty
+
+from .. import api
+from .grasp import _target_poll
+
+
+class HANDSHAPE_OT_render_preview(bpy.types.Operator):
+    """Render the hand and its target (Workbench) from the front, side and top into one PNG"""
+
+    bl_idname = "handshape.render_preview"
+    bl_label = "Render Preview"
+    bl_options = {"REGISTER", "UNDO"}
+
+    filepath: StringProperty(name="File", subtype="FILE_PATH", default="//handshape_preview.png")
+    views: EnumProperty(name="Views", options={"ENUM_FLAG"}, default={"FRONT", "SIDE", "TOP"},
+                        items=(("FRONT", "Front", ""), ("SIDE", "Side", ""), ("TOP", "Top", "")))
+
+    @classmethod
+    def poll(cls, context):
+        return _target_poll(cls, context)
+
+    def execute(self, context):
+        s = context.scene.handshape
+        try:
+            path = api.render_preview(s.hand, s.target, bpy.path.abspath(self.filepath), self.views, context)
+        except api.HandshapeError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"Preview written to {path}")
+        return {"FINISHED"}
+
+
+classes = (HANDSHAPE_OT_render_preview,)
+register, unregister = bpy.utils.register_classes_factory(classes)
