@@ -126,6 +126,8 @@ def cmd_test(args):
         stage("real Blender 4.3: install the zip, blender -b --command handshape",
               ["bash", script, "run", "blender", "-b", "--factory-startup", "--python-exit-code", "1", "--python",
                "tests/packaging/real_blender_command.py", "--", f"dist/handshape-{version}-linux_x64.zip"])
+        stage("real Blender 4.3 GUI under Xvfb: the sidebar tab draws (screenshot out/sidebar.png)",
+              ["bash", "tests/packaging/sidebar_screenshot.sh", script, str(ROOT / "out" / "sidebar.png")])
     elif args.real_blender == "require":
         results.append(("real Blender (needs root and real-blender.sh)", 1, 0.0))
     else:

@@ -8,7 +8,19 @@ sys.path.insert(0, "/project")
 import bpy
 import handshape_addon
 handshape_addon.register()
-from handshape_addon import api
+from handshape_addon import api, ui
+
+# Proof for the screenshot test: one log line the first time each panel really draws.
+for _panel in ui.classes:
+    def _logged(draw, name=_panel.__name__):
+        def wrapper(self, context):
+            if name not in _drawn:
+                _drawn.add(name)
+                print(f"HANDSHAPE PANEL DRAWN {name}", flush=True)
+            return draw(self, context)
+        return wrapper
+    _panel.draw = _logged(_panel.draw)
+_drawn = set()
 
 
 def setup():
