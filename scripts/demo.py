@@ -111,6 +111,11 @@ def render_sheet(scene, pairs, out_path, frame):
     for o in everything:
         o.hide_render = False
     contact_sheet(rows, out_path)
+    # One picture per grasp too, for the README's table of grasp types.
+    singles = out_path.parent / "grasps"
+    singles.mkdir(exist_ok=True)
+    for (hand, target, text), row in zip(pairs, rows):
+        contact_sheet([row], singles / (text.split(" (")[0].replace(", ", "_").replace(" ", "-") + ".png"))
 
 
 def grasp_demo(out):

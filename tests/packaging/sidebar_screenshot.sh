@@ -4,6 +4,7 @@
 set -euo pipefail
 script=$1; out=$2
 root=${REAL_BLENDER_ROOT:-/opt/real-blender}
+mkdir -p "$(dirname "$out")"
 bash "$script" shot scripts/sidebar_shot.py "$out" 28
 log="$root/tmp/blender_gui.log"
 for panel in HANDSHAPE_PT_hand HANDSHAPE_PT_object HANDSHAPE_PT_grasp; do
