@@ -5,8 +5,8 @@ The Blender modules load at register(), so `handshape_addon.solver` imports with
 
 
 def _modules():
-    from . import operators, properties, ui
-    return (properties, operators, ui)
+    from . import operators, preferences, properties, ui
+    return (properties, preferences, operators, ui)
 
 
 _cli_handle = None

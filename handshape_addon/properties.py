@@ -62,6 +62,8 @@ class HandshapeSceneSettings(bpy.types.PropertyGroup):
     candidates: IntProperty(name="Candidates", default=5, min=1, max=20)
     frame_start: IntProperty(name="Start", default=1, min=0)
     frame_end: IntProperty(name="End", default=40, min=1)
+    defaults_applied: BoolProperty(name="Defaults Applied", default=False, options={"HIDDEN"},
+                                   description="The add-on preferences were copied into this scene")
     approach: EnumProperty(name="Approach", items=(
         ("PALM_NORMAL", "Palm Normal", "Palm toward the object, fingers across its long axis"),
         ("CUSTOM", "Custom", "The palm travels along the given direction")), default="PALM_NORMAL")

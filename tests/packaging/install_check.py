@@ -32,6 +32,12 @@ assert hand.name == "Hand.L" and len(hand.data.bones) == 20
 api = importlib.import_module("bl_ext.user_default.handshape.handshape_addon.api")
 api.set_joint_angles(hand, {"index_pip": 90})
 assert abs(api.get_joint_angles(hand)["index_dip"] - 60) < 0.5
+prefs = bpy.context.preferences.addons["bl_ext.user_default.handshape"].preferences
+prefs.hand_length, prefs.side, prefs.frame_end = 0.17, "LEFT", 55
+bpy.ops.wm.read_homefile(use_factory_startup=False)
+settings = bpy.context.scene.handshape
+print("preferences applied:", settings.hand_length, settings.side, settings.frame_end)
+assert abs(settings.hand_length - 0.17) < 1e-6 and settings.side == "LEFT" and settings.frame_end == 55
 addon_utils.disable("bl_ext.user_default.handshape")
 assert not hasattr(bpy.types.Scene, "handshape")
 print("OK")
