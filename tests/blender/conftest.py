@@ -41,3 +41,21 @@ def fresh_file(addon):
         handshape_addon.register()
     bpy.ops.wm.read_homefile(use_factory_startup=True)
     yield
+
+
+_exit_status = None
+
+
+def pytest_sessionfinish(session, exitstatus):
+    global _exit_status
+    _exit_status = int(exitstatus)
+
+
+def pytest_unconfigure(config):
+    # The bpy 4.2 module can crash while Python tears it down, after every test has run and
+    # reported: end the process with pytest's own status instead. (Under a real Blender,
+    # tests/blender_main.py hands the status to Blender.)
+    if _exit_status is not None and "site-packages" in bpy.__file__:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(_exit_status)
