@@ -125,6 +125,15 @@ def thumb_frames(model: HandModel, q, tr_offset=None):
     return {"thumb_metacarpal": metacarpal, "thumb_proximal": proximal, "thumb_distal": distal}
 
 
+def digit_frames(model: HandModel, digit: str, angles):
+    """Frames of one digit's moving segments (its kinematics only), in H of the model's side."""
+    q = np.asarray(angles, dtype=float)
+    frames = thumb_frames(model, q) if digit == "thumb" else finger_frames(model, digit, q, with_metacarpal=False)
+    if model.side == "LEFT":
+        frames = {k: _MIRROR @ v @ _MIRROR for k, v in frames.items()}
+    return frames
+
+
 def forward_kinematics(model: HandModel, angles) -> HandPose:
     """Frames of all segments for joint angles (..., n_dof) in radians, order DOF_NAMES."""
     q = np.asarray(angles, dtype=float)

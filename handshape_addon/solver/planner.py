@@ -26,8 +26,7 @@ import numpy as np
 from . import quality
 from .geometry_ops import axis_angle, normalize, rotation_between, segment_distance, transform_points
 from .ik import finger_ik, thumb_ik
-from .kinematics import (SEGMENTS, capsules, finger_frames, forward_kinematics, segment_length, segment_radius,
-                         thumb_frames)
+from .kinematics import SEGMENTS, capsules, digit_frames, forward_kinematics, segment_length, segment_radius
 from .model import DOF_INDEX, DOF_NAMES, FINGERS, HandModel
 from .surface import proxy_for
 
@@ -66,7 +65,6 @@ TEMPLATE_ABDUCTION = {
     "LATERAL": ({"index": 0.0},),
 }
 _MIRROR = np.array([1.0, 1.0, -1.0])
-_MIRROR4 = np.diag([1.0, 1.0, -1.0, 1.0])
 _SEG_INDEX = {s: i for i, s in enumerate(SEGMENTS)}
 _SEG_DIGIT = np.array([s.split("_")[0] for s in SEGMENTS])
 
@@ -470,14 +468,8 @@ CLEARANCE = 0.5e-3  # extra room for the other phalanges: their gaps are sampled
 
 def _digit_clearance(model, surface, digit, q, wrist, skip_segment):
     """Smallest skin gap (N,) of a digit's segments other than its contact segment."""
-    if digit == "thumb":
-        frames = thumb_frames(model, q)
-        parts = ("metacarpal", "proximal", "distal")
-    else:
-        frames = finger_frames(model, digit, q, with_metacarpal=False)
-        parts = ("proximal", "middle", "distal")
-    if model.side == "LEFT":
-        frames = {k: _MIRROR4 @ v @ _MIRROR4 for k, v in frames.items()}
+    frames = digit_frames(model, digit, q)
+    parts = ("metacarpal", "proximal", "distal") if digit == "thumb" else ("proximal", "middle", "distal")
     t = np.linspace(0, 1, 7)
     worst = np.full(len(q), np.inf)
     for p in parts:
@@ -680,9 +672,7 @@ def _settle_finger(model, surface, q, wrist, finger, span=math.radians(8), steps
 
 def _finger_world_segments(model, finger, q, wrist):
     """(heads, tails) (N, 3 phalanges, 3) of one finger in world space."""
-    frames = finger_frames(model, finger, q, with_metacarpal=False)
-    if model.side == "LEFT":
-        frames = {k: _MIRROR4 @ v @ _MIRROR4 for k, v in frames.items()}
+    frames = digit_frames(model, finger, q)
     heads, tails = [], []
     for p in ("proximal", "middle", "distal"):
         w = wrist @ frames[f"{finger}_{p}"]
@@ -705,9 +695,7 @@ def _closing_cost(model, surface, q, wrist, finger, flexions, previous=None):
     trial[..., cols[1]] = flexions[..., 0]
     trial[..., cols[2]] = flexions[..., 1]
     trial[..., cols[3]] = model.dip_per_pip * flexions[..., 1]
-    frames = finger_frames(model, finger, trial, with_metacarpal=False)
-    if model.side == "LEFT":
-        frames = {k: _MIRROR4 @ v @ _MIRROR4 for k, v in frames.items()}
+    frames = digit_frames(model, finger, trial)
     parts = ("proximal", "middle", "distal")
     radii = np.array([segment_radius(model, f"{finger}_{p}") for p in parts])
     lengths = np.array([segment_length(model, f"{finger}_{p}") for p in parts])

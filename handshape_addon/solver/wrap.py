@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .geometry_ops import normalize, segment_distance
-from .kinematics import SEGMENTS, capsules, finger_frames, segment_length, segment_radius, thumb_frames
+from .kinematics import SEGMENTS, capsules, digit_frames, segment_length, segment_radius
 from .model import DOF_INDEX, DOF_NAMES, FINGERS, HandModel
 
 CONTACT_TOL = 1e-3
@@ -159,14 +159,9 @@ def _others_overlap(model, heads, tails, radii, moved):
     return float((radii[a] + radii[b] - d).max()) if len(a) else -np.inf
 
 
-_MIRROR4 = np.diag([1.0, 1.0, -1.0, 1.0])
-
-
 def _digit_segments(model, digit, q, wrist, indices):
     """(heads, tails) of the given segments of one digit: its kinematics only, not the hand's."""
-    frames = thumb_frames(model, q) if digit == "thumb" else finger_frames(model, digit, q, with_metacarpal=False)
-    if model.side == "LEFT":
-        frames = {k: _MIRROR4 @ v @ _MIRROR4 for k, v in frames.items()}
+    frames = digit_frames(model, digit, q)
     heads, tails = [], []
     for i in indices:
         w = wrist @ frames[SEGMENTS[i]]
