@@ -27,6 +27,10 @@ RANKING_ITEMS = (
     ("EPSILON", "Epsilon", "Valid grasps first, then the Ferrari-Canny epsilon, then u"),
     ("CENTROID", "Centroid", "The thesis ranking: valid first, then u (contact centroid to centre of mass)"),
 )
+APPROACH_ITEMS = (
+    ("PALM_NORMAL", "Palm Normal", "Palm toward the object, fingers across its long axis"),
+    ("CUSTOM", "Custom", "The palm travels along Direction"),
+)
 SHAPE_ITEMS = (("BOX", "Box", "A box"), ("CYLINDER", "Cylinder", "A cylinder along its local Z"),
                ("SPHERE", "Sphere", "A sphere (uses the X dimension as diameter)"))
 
@@ -64,9 +68,7 @@ class HandshapeSceneSettings(bpy.types.PropertyGroup):
     frame_end: IntProperty(name="End", default=40, min=1)
     defaults_applied: BoolProperty(name="Defaults Applied", default=False, options={"HIDDEN"},
                                    description="The add-on preferences were copied into this scene")
-    approach: EnumProperty(name="Approach", items=(
-        ("PALM_NORMAL", "Palm Normal", "Palm toward the object, fingers across its long axis"),
-        ("CUSTOM", "Custom", "The palm travels along the given direction")), default="PALM_NORMAL")
+    approach: EnumProperty(name="Approach", items=APPROACH_ITEMS, default="PALM_NORMAL")
     direction: FloatVectorProperty(name="Direction", size=3, subtype="DIRECTION", default=(0.0, 0.0, -1.0))
     step_degrees: FloatProperty(name="Step", description="Closing step before each bisection (degrees)",
                                 default=2.0, min=0.1, max=20.0)

@@ -3,7 +3,7 @@ import bpy
 from bpy.props import EnumProperty, FloatVectorProperty, IntProperty
 
 from .. import api
-from ..properties import GRASP_ITEMS, RANKING_ITEMS, SHAPE_ITEMS, friction_property
+from ..properties import APPROACH_ITEMS, GRASP_ITEMS, RANKING_ITEMS, SHAPE_ITEMS, friction_property
 from .hand import _hand_poll, _object_mode_poll
 
 
@@ -201,9 +201,7 @@ class HANDSHAPE_OT_wrap(bpy.types.Operator):
     bl_label = "Wrap"
     bl_options = {"REGISTER", "UNDO"}
 
-    approach: EnumProperty(name="Approach", items=(
-        ("PALM_NORMAL", "Palm Normal", "Palm toward the object, fingers across its long axis"),
-        ("CUSTOM", "Custom", "The palm travels along Direction")), default="PALM_NORMAL")
+    approach: EnumProperty(name="Approach", items=APPROACH_ITEMS, default="PALM_NORMAL")
     direction: FloatVectorProperty(name="Direction", size=3, subtype="DIRECTION", default=(0.0, 0.0, -1.0))
     step_degrees: bpy.props.FloatProperty(name="Step", default=2.0, min=0.1, max=20.0,
                                           description="Closing step before each bisection (degrees)")
