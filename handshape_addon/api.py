@@ -17,6 +17,7 @@ import bpy
 from . import rig
 from .solver import DOF_NAMES, SIDES, ModelError, load_model, rig_layout
 from .solver.model import HandModel
+from .solver.progress import run, scaled
 
 
 class HandshapeError(Exception):
@@ -231,14 +232,21 @@ def plan(hand, target, grasp="PINCH", friction=0.5, ranking="EPSILON", candidate
 
     Returns the solver's PlanResult; poses and points are in the hand's armature space.
     """
+    return run(plan_steps(hand, target, grasp, friction, ranking, candidates, seed))
+
+
+def plan_steps(hand, target, grasp="PINCH", friction=0.5, ranking="EPSILON", candidates=5, seed=0):
+    """`plan` as a solve of (fraction, stage) steps (solver/progress.py), for progress and Esc in the GUI."""
     from .scene_geometry import TargetError, surface_for
     from .solver import planner
     _check_grasp_inputs(hand, target)
     model = model_for(hand)
     bpy.context.view_layer.update()  # world matrices of objects moved since the last update
+    yield 0.0, "reading the target"
     try:
         surface = surface_for(hand, target)
-        return planner.plan(model, surface, grasp, mu=friction, ranking=ranking, candidates=candidates, seed=seed)
+        return (yield from scaled(planner.plan_steps(model, surface, grasp, friction, ranking, candidates, seed),
+                                  0.05, 1.0))
     except (TargetError, planner.PlanningError) as exc:
         raise HandshapeError(str(exc)) from None
 
@@ -331,7 +339,12 @@ def calculate(hand, target, grasp="PINCH", friction=0.5, ranking="EPSILON", cand
 
     When nothing is valid the candidates are stored for inspection but the rig is left as it was.
     """
-    result = plan(hand, target, grasp, friction, ranking, candidates, seed)
+    return run(calculate_steps(hand, target, grasp, friction, ranking, candidates, seed))
+
+
+def calculate_steps(hand, target, grasp="PINCH", friction=0.5, ranking="EPSILON", candidates=5, seed=0):
+    """`calculate` as a solve of steps; the scene changes only after the last one."""
+    result = yield from plan_steps(hand, target, grasp, friction, ranking, candidates, seed)
     store_result(hand, target, result)
     if result.valid:
         apply_candidate(hand, 0)
@@ -410,6 +423,12 @@ def wrap(hand, target, approach="PALM_NORMAL", direction=(0.0, 0.0, -1.0), step_
     `direction` (world) is used when approach is CUSTOM: the way the palm travels. Returns
     the solver's WrapResult (armature space); the result is stored on the hand.
     """
+    return run(wrap_steps(hand, target, approach, direction, step_degrees, frame_start, frame_end, context))
+
+
+def wrap_steps(hand, target, approach="PALM_NORMAL", direction=(0.0, 0.0, -1.0), step_degrees=2.0, frame_start=1,
+               frame_end=60, context=None):
+    """`wrap` as a solve of steps; the scene changes only after the last one."""
     from . import keys
     from .scene_geometry import BVHOverlapQuery, TargetError, surface_for
     from .solver import wrap as wrap_solver
@@ -425,10 +444,12 @@ def wrap(hand, target, approach="PALM_NORMAL", direction=(0.0, 0.0, -1.0), step_
                              "after the start (the approach and 15 closing joints)")
     model = model_for(hand)
     bpy.context.view_layer.update()
+    yield 0.0, "reading the target"
     try:
         surface, (verts, tris) = surface_for(hand, target, with_mesh=True)
     except TargetError as exc:
         raise HandshapeError(str(exc)) from None
+    yield 0.05, "building the contact test"
     query = BVHOverlapQuery(surface, verts, tris, model)
     custom = None
     if approach == "CUSTOM":
@@ -437,7 +458,7 @@ def wrap(hand, target, approach="PALM_NORMAL", direction=(0.0, 0.0, -1.0), step_
             raise HandshapeError("The custom approach direction is zero: give a direction")
         custom = np.array(d.normalized())
     try:
-        result = wrap_solver.wrap(model, surface, query, custom, step_degrees)
+        result = yield from scaled(wrap_solver.wrap_steps(model, surface, query, custom, step_degrees), 0.1, 1.0)
     except wrap_solver.WrapError as exc:
         raise HandshapeError(f"Cannot wrap '{target.name}': {exc}") from None
 

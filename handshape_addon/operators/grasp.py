@@ -1,10 +1,13 @@
-"""Object, grasp and animation operators: read options, call `api`, report."""
+"""Object, grasp and animation operators: read options, call `api`, report.
+
+Calculate and Wrap are stepped solves (operators/jobs.py): progress and Esc in the GUI."""
 import bpy
 from bpy.props import EnumProperty, FloatVectorProperty, IntProperty
 
 from .. import api
 from ..properties import APPROACH_ITEMS, GRASP_ITEMS, RANKING_ITEMS, SHAPE_ITEMS, friction_property
 from .hand import _hand_poll, _object_mode_poll
+from .jobs import SteppedOperator
 
 
 def _target_poll(cls, context):
@@ -93,7 +96,7 @@ class HANDSHAPE_OT_clear(bpy.types.Operator):
         return {"FINISHED"}
 
 
-class HANDSHAPE_OT_calculate(bpy.types.Operator):
+class HANDSHAPE_OT_calculate(SteppedOperator, bpy.types.Operator):
     """Plan a precision grasp of the target, pose the hand as the best and keep the ranked candidates"""
 
     bl_idname = "handshape.calculate"
@@ -109,17 +112,12 @@ class HANDSHAPE_OT_calculate(bpy.types.Operator):
     def poll(cls, context):
         return _target_poll(cls, context)
 
-    def execute(self, context):
+    def steps(self, context):
         s = context.scene.handshape
-        wm = context.window_manager
-        wm.progress_begin(0, 1)
-        try:
-            result = api.calculate(s.hand, s.target, self.grasp, self.friction, self.ranking, self.candidates)
-        except api.HandshapeError as exc:
-            self.report({"ERROR"}, str(exc))
-            return {"CANCELLED"}
-        finally:
-            wm.progress_end()
+        return api.calculate_steps(s.hand, s.target, self.grasp, self.friction, self.ranking, self.candidates)
+
+    def finish(self, context, result):
+        s = context.scene.handshape
         name = self.grasp.lower().replace("_", "-")
         if not result.valid:
             self.report({"WARNING"}, f"No valid {name} grasp of '{s.target.name}': {result.reason}. "
@@ -194,7 +192,7 @@ class HANDSHAPE_OT_animate(bpy.types.Operator):
         return {"FINISHED"}
 
 
-class HANDSHAPE_OT_wrap(bpy.types.Operator):
+class HANDSHAPE_OT_wrap(SteppedOperator, bpy.types.Operator):
     """Power grasp: approach until the palm touches, then close the bones one after another and key it"""
 
     bl_idname = "handshape.wrap"
@@ -212,14 +210,13 @@ class HANDSHAPE_OT_wrap(bpy.types.Operator):
     def poll(cls, context):
         return _target_poll(cls, context)
 
-    def execute(self, context):
+    def steps(self, context):
         s = context.scene.handshape
-        try:
-            result = api.wrap(s.hand, s.target, self.approach, tuple(self.direction), self.step_degrees,
+        return api.wrap_steps(s.hand, s.target, self.approach, tuple(self.direction), self.step_degrees,
                               self.frame_start, self.frame_end, context)
-        except api.HandshapeError as exc:
-            self.report({"ERROR"}, str(exc))
-            return {"CANCELLED"}
+
+    def finish(self, context, result):
+        s = context.scene.handshape
         warn = f"; {'; '.join(result.warnings)}" if result.warnings else ""
         self.report({"WARNING" if result.warnings else "INFO"},
                     f"Wrapped '{s.target.name}': {len(result.contacts)} bones in contact, contact ratio "

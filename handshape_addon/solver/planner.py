@@ -28,6 +28,7 @@ from .geometry_ops import axis_angle, normalize, rotation_between, segment_dista
 from .ik import finger_ik, thumb_ik
 from .kinematics import SEGMENTS, capsules, digit_frames, forward_kinematics, segment_length, segment_radius
 from .model import DOF_INDEX, DOF_NAMES, FINGERS, HandModel
+from .progress import run, scaled
 from .surface import proxy_for
 
 GRASPS = {
@@ -126,6 +127,11 @@ _LIBRARY_CACHE: dict = {}
 
 def plan(model: HandModel, surface, grasp="PINCH", mu=0.5, ranking="EPSILON", candidates=5, seed=0) -> PlanResult:
     """Plan a precision grasp of `surface` by the hand `model`; world = wrist @ H."""
+    return run(plan_steps(model, surface, grasp, mu, ranking, candidates, seed))
+
+
+def plan_steps(model: HandModel, surface, grasp="PINCH", mu=0.5, ranking="EPSILON", candidates=5, seed=0):
+    """`plan` as a solve that yields (fraction, stage) between its pieces (solver/progress.py)."""
     t0 = time.perf_counter()
     if grasp not in GRASPS:
         raise PlanningError(f"unknown grasp type {grasp!r}: use {', '.join(GRASPS)}")
@@ -144,11 +150,14 @@ def plan(model: HandModel, surface, grasp="PINCH", mu=0.5, ranking="EPSILON", ca
         raise PlanningError(f"object too small for a {grasp.lower().replace('_', '-')} grasp: it is at most "
                             f"{widest * 100:.1f} cm across, this grasp needs at least {w_min * 100:.1f} cm")
     rng = np.random.default_rng(seed)
+    yield 0.0, "reading the surface"
     exact, surface = surface, proxy_for(surface)
+    yield 0.05, "finding opposing points"
     pairs = _opposition_pairs(surface, rng, w_min, w_max)
     if pairs is None:
         return PlanResult(grasp, [], f"no opposing surface points {w_min * 100:.1f}-{w_max * 100:.1f} cm apart "
                                      "(normals within 20 degrees of opposite)", time.perf_counter() - t0)
+    yield 0.1, "placing the wrist"
     cands = _screen(model, surface, grasp, pairs)
     if cands is None:
         return PlanResult(grasp, [], "no wrist pose keeps the palm and the other digits out of the object",
@@ -157,6 +166,7 @@ def plan(model: HandModel, surface, grasp="PINCH", mu=0.5, ranking="EPSILON", ca
     evaluated = []
     total = len(cands["q"])
     for start in range(0, total, REFINE_BATCH):
+        yield 0.2 + 0.5 * start / total, "fitting the fingers"
         part = {k: v[start:start + REFINE_BATCH] for k, v in cands.items()}
         q = _refine(model, surface, grasp, part, exact)
         evaluated += _evaluate(model, exact, grasp, q, part["wrist"], mu, search_surface=surface,
@@ -166,16 +176,17 @@ def plan(model: HandModel, surface, grasp="PINCH", mu=0.5, ranking="EPSILON", ca
     if not any(c.valid for c in evaluated):
         # The structured search found nothing valid: polish its least bad candidates with a
         # generic local optimisation of the whole pose (solver/polish.py), then validate.
-        from .polish import polish
+        from .polish import polish_steps  # polish builds on this module
         least_bad = sorted(evaluated, key=lambda c: (len(c.failures), c.metrics["u"]))[:POLISHED]
-        q, wrist = polish(model, surface, grasp, least_bad)
+        q, wrist = yield from scaled(polish_steps(model, surface, grasp, least_bad), 0.7, 0.85)
         evaluated += _evaluate(model, exact, grasp, q, wrist, mu, search_surface=surface, scored=candidates)
     if not any(c.valid for c in evaluated):
         # Last resort, as a generic optimiser would: whole-pose minimisations from a few
         # seeded random starts around a relaxed preshape.
-        from .polish import from_random_starts
-        q, wrist = from_random_starts(model, surface, grasp, rng, RANDOM_STARTS)
+        from .polish import random_start_steps
+        q, wrist = yield from scaled(random_start_steps(model, surface, grasp, rng, RANDOM_STARTS), 0.85, 0.98)
         evaluated += _evaluate(model, exact, grasp, q, wrist, mu, search_surface=surface, scored=candidates)
+    yield 0.98, "ranking"
     _score(evaluated, exact, mu, candidates)
     ranked = _rank(evaluated, ranking, candidates)
     reason = None

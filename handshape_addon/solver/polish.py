@@ -123,15 +123,21 @@ class GraspPenalty:
         return result.x, float(result.fun), int(result.nit)
 
 
-def polish(model, surface, grasp, candidates, maxiter=150):
-    """Polished (q (K, n_dof), wrist (K, 4, 4)) of the given planner candidates."""
+def polish_steps(model, surface, grasp, candidates, maxiter=150):
+    """Polish the given planner candidates, one per step (solver/progress.py); returns (q (K, n_dof), wrist (K, 4, 4))."""
     problem = GraspPenalty(model, surface, grasp)
-    xs = [problem.minimise(problem.encode(c.angles, c.wrist), maxiter)[0] for c in candidates]
+    xs = []
+    for c in candidates:
+        xs.append(problem.minimise(problem.encode(c.angles, c.wrist), maxiter)[0])
+        yield len(xs) / len(candidates), "polishing the best tries"
     return problem.decode(np.array(xs))
 
 
-def from_random_starts(model, surface, grasp, rng, starts, maxiter=150):
-    """Poses (q (K, n_dof), wrist (K, 4, 4)) minimised from `starts` random whole-pose starts."""
+def random_start_steps(model, surface, grasp, rng, starts, maxiter=150):
+    """Whole-pose minimisations from `starts` random starts, one per step; returns (q, wrist) as polish_steps."""
     problem = GraspPenalty(model, surface, grasp)
-    xs = [problem.minimise(problem.random_start(rng), maxiter)[0] for _ in range(starts)]
+    xs = []
+    for _ in range(starts):
+        xs.append(problem.minimise(problem.random_start(rng), maxiter)[0])
+        yield len(xs) / starts, "trying random starts"
     return problem.decode(np.array(xs))

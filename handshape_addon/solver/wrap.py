@@ -17,6 +17,7 @@ import numpy as np
 from .geometry_ops import normalize, segment_distance
 from .kinematics import SEGMENTS, capsules, digit_frames, segment_length, segment_radius
 from .model import DOF_INDEX, DOF_NAMES, FINGERS, HandModel
+from .progress import run, scaled
 
 CONTACT_TOL = 1e-3
 PENETRATION_TOL = 0.5e-3
@@ -123,22 +124,28 @@ def _approach(model, query, q, wrist, direction):
         w[:3, 3] = w[:3, 3] + d * direction
         return query.gaps(*_hand_capsules(model, q, w)).min()
 
-    if gap(0.0) < -PENETRATION_TOL:
+    g = gap(0.0)
+    if g < -PENETRATION_TOL:
         raise WrapError("the hand starts inside the object: move it away or pick another approach")
-    lo, hi = 0.0, 0.02
-    limit = 2.0
-    while gap(hi) > 0 and hi < limit:
-        lo, hi = hi, hi * 1.6
-    if hi >= limit:
-        raise WrapError("the approach never meets the object: aim the palm at it (approach direction)")
-    for _ in range(40):
-        mid = (lo + hi) / 2
-        if gap(mid) > 0:
-            lo = mid
-        else:
-            hi = mid
-        if hi - lo < 1e-5:
+    # Conservative advancement: a translation by the current gap cannot reach into the
+    # object, however thin it is, so nothing is jumped over on the way.
+    lo, limit = 0.0, 2.0
+    while g > 1e-5:
+        hi = lo + g
+        if hi > limit:
+            raise WrapError("the approach never meets the object: aim the palm at it (approach direction)")
+        g_hi = gap(hi)
+        if g_hi <= 0:  # the sampled skin distance was a little optimistic: bisect back to the touch
+            for _ in range(40):
+                mid = (lo + hi) / 2
+                if gap(mid) > 0:
+                    lo = mid
+                else:
+                    hi = mid
+                if hi - lo < 1e-5:
+                    break
             break
+        lo, g = hi, g_hi
     w = wrist.copy()
     w[:3, 3] = w[:3, 3] + lo * direction
     return w
@@ -170,8 +177,8 @@ def _digit_segments(model, digit, q, wrist, indices):
     return np.array(heads), np.array(tails)
 
 
-def close_hand(model: HandModel, query, wrist, step=math.radians(2.0)):
-    """Close every joint in JOINT_ORDER from the current (open) pose; returns (angles, stops).
+def close_steps(model: HandModel, query, wrist, step=math.radians(2.0)):
+    """Close every joint in JOINT_ORDER from the open pose, a joint per step; returns (angles, stops).
 
     Each joint sweeps toward flexion in steps of at least `step`, longer where the skin is
     far from the object: no point of the moving bones travels farther than the gap it had
@@ -183,7 +190,8 @@ def close_hand(model: HandModel, query, wrist, step=math.radians(2.0)):
         q[DOF_INDEX[dof]] = math.radians(deg)
     q = model.clamp(q)
     stops = []
-    for dof in JOINT_ORDER:
+    for n, dof in enumerate(JOINT_ORDER):
+        yield n / len(JOINT_ORDER), f"closing {dof.replace('_', ' ')}"
         i = DOF_INDEX[dof]
         digit = dof.split("_")[0]
         moved = moved_segments(dof)
@@ -253,6 +261,11 @@ def _confirmed(query, capsules_at, angle, start, tries=20):
 
 def wrap(model: HandModel, surface, query=None, direction=None, step_degrees=2.0, start_point=np.zeros(3)) -> WrapResult:
     """Approach along the palm normal (or `direction`) until the skin touches, then close."""
+    return run(wrap_steps(model, surface, query, direction, step_degrees, start_point))
+
+
+def wrap_steps(model: HandModel, surface, query=None, direction=None, step_degrees=2.0, start_point=np.zeros(3)):
+    """`wrap` as a solve that yields (fraction, stage) between its pieces (solver/progress.py)."""
     query = query or SurfaceQuery(surface)
     if not getattr(surface, "closed", True):
         warnings = [f"the mesh has {surface.holes} boundary edges: the wrap uses the surface where it is"]
@@ -263,14 +276,16 @@ def wrap(model: HandModel, surface, query=None, direction=None, step_degrees=2.0
     if surface.extents[-1] > widest:
         raise WrapError(f"object too large to wrap: it is {surface.extents[-1] * 100:.1f} cm across at its "
                         f"narrowest, this hand reaches around at most {widest * 100:.1f} cm")
+    yield 0.0, "facing the object"
     start = wrist_facing(model, surface, direction, start_point)
     palm = start[:3, 1].copy()
     q0 = np.zeros(len(DOF_NAMES))
     for dof, deg in THUMB_PRESHAPE.items():
         q0[DOF_INDEX[dof]] = math.radians(deg)
     q0 = model.clamp(q0)
+    yield 0.05, "approaching"
     wrist = _approach(model, query, q0, start, palm)
-    angles, stops = close_hand(model, query, wrist, math.radians(step_degrees))
+    angles, stops = yield from scaled(close_steps(model, query, wrist, math.radians(step_degrees)), 0.15, 1.0)
     heads, tails, radii = _hand_capsules(model, angles, wrist)
     gaps = query.gaps(heads, tails, radii)
     touching = [s for s, g in zip(SEGMENTS, gaps) if g <= CONTACT_TOL]

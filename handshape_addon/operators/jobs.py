@@ -1,0 +1,80 @@
+"""Operators whose work is a solve of steps (solver/progress.py): modal with progress and Esc.
+
+Clicked in the GUI, the solve is stepped from a window timer a slice at a time, so Blender
+keeps drawing, the cursor and the status bar show how far it is, and Esc stops it between
+two steps. A solve changes the scene only after its last step, so a cancelled one leaves
+nothing behind. Run from a script, the redo panel or in the background, `execute` runs the
+same solve straight through.
+"""
+import time
+
+import bpy
+
+from .. import api
+from ..solver.progress import run
+
+SLICE_SECONDS = 0.05  # work per timer tick: short enough that Esc and redraws feel immediate
+# Let the user look around while waiting; every other event (edits, undo, tools) waits.
+VIEW_EVENTS = {"MIDDLEMOUSE", "WHEELUPMOUSE", "WHEELDOWNMOUSE", "MOUSEMOVE", "INBETWEEN_MOUSEMOVE",
+               "TRACKPADPAN", "TRACKPADZOOM", "MOUSEROTATE", "NDOF_MOTION"}
+
+
+class SteppedOperator:
+    """Mixin: subclasses define `steps(context)` (a solve) and `finish(context, result)` (report)."""
+
+    def execute(self, context):
+        try:
+            result = run(self.steps(context))
+        except api.HandshapeError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        return self.finish(context, result)
+
+    def invoke(self, context, event):
+        if context.window is None:
+            return self.execute(context)
+        wm = context.window_manager
+        self._solve = self.steps(context)
+        self._timer = wm.event_timer_add(0.01, window=context.window)
+        wm.progress_begin(0, 100)
+        wm.modal_handler_add(self)
+        self._status(context, 0.0, "starting")
+        return {"RUNNING_MODAL"}
+
+    def modal(self, context, event):
+        if event.type == "ESC" and event.value == "PRESS":
+            self._solve.close()
+            self._end(context)
+            self.report({"INFO"}, f"{self.bl_label} cancelled: nothing was changed")
+            return {"CANCELLED"}
+        if event.type != "TIMER" or event.timer is not self._timer:
+            return {"PASS_THROUGH"} if event.type in VIEW_EVENTS else {"RUNNING_MODAL"}
+        deadline = time.perf_counter() + SLICE_SECONDS
+        try:
+            while True:
+                fraction, stage = next(self._solve)
+                if time.perf_counter() > deadline:
+                    break
+        except StopIteration as done:
+            self._end(context)
+            return self.finish(context, done.value)
+        except api.HandshapeError as exc:
+            self._end(context)
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        except BaseException:
+            self._end(context)
+            raise
+        self._status(context, fraction, stage)
+        return {"RUNNING_MODAL"}
+
+    def _status(self, context, fraction, stage):
+        context.window_manager.progress_update(int(100 * fraction))
+        context.workspace.status_text_set(f"Handshape {self.bl_label}: {stage}, {100 * fraction:.0f} % "
+                                          "(Esc to cancel)")
+
+    def _end(self, context):
+        wm = context.window_manager
+        wm.event_timer_remove(self._timer)
+        wm.progress_end()
+        context.workspace.status_text_set(None)
