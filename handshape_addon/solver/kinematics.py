@@ -63,6 +63,20 @@ def metacarpal_frame(base, head):
     return _fixed(np.column_stack([x, np.cross(z, x), z]), base)
 
 
+_METACARPAL_CACHE: dict = {}
+
+
+def _metacarpal_frame_cached(base, head):
+    """metacarpal_frame of constant model points, computed once per pair (read-only)."""
+    key = (np.asarray(base, float).tobytes(), np.asarray(head, float).tobytes())
+    frame = _METACARPAL_CACHE.get(key)
+    if frame is None:
+        frame = metacarpal_frame(np.asarray(base, float), np.asarray(head, float))
+        frame.setflags(write=False)
+        _METACARPAL_CACHE[key] = frame
+    return frame
+
+
 @dataclass
 class HandPose:
     """Frames of every segment for a batch of poses, in H of the model's side."""
@@ -107,7 +121,7 @@ def finger_frames(model: HandModel, finger: str, q, with_metacarpal=True):
     distal = middle @ _along_x(f.lengths[1]) @ _rot(dip, "z")
     frames = {f"{finger}_proximal": proximal, f"{finger}_middle": middle, f"{finger}_distal": distal}
     if with_metacarpal:
-        frames[f"{finger}_metacarpal"] = np.broadcast_to(metacarpal_frame(f.metacarpal_base, f.mcp),
+        frames[f"{finger}_metacarpal"] = np.broadcast_to(_metacarpal_frame_cached(f.metacarpal_base, f.mcp),
                                                          q.shape[:-1] + (4, 4))
     return frames
 

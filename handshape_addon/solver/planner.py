@@ -68,6 +68,7 @@ TEMPLATE_ABDUCTION = {
 _MIRROR = np.array([1.0, 1.0, -1.0])
 _SEG_INDEX = {s: i for i, s in enumerate(SEGMENTS)}
 _SEG_DIGIT = np.array([s.split("_")[0] for s in SEGMENTS])
+_AXIS_T = np.linspace(0, 1, SAMPLES_PER_SEGMENT)
 
 
 @dataclass
@@ -504,30 +505,44 @@ def _solve_finger(model, grasp, finger, q, inv, axis_world, out_world, s_values=
     target = _to_right(model, transform_points(inv, axis_world))
     desired = _to_right(model, np.einsum("nij,nj->ni", inv[:, :3, :3], -out_world))
     segment = "middle" if (grasp == "LATERAL" and finger == "index") else "distal"
-    options = np.unique(s_values) if s_values is not None else (LATERAL_S if segment == "middle" else PAD_S)
+    n = len(q)
+    if s_values is None:
+        options = np.asarray(LATERAL_S if segment == "middle" else PAD_S, float)
+        groups = [np.arange(n)] * len(options)
+    else:
+        # Each candidate is solved at its own fraction only.
+        options = np.unique(s_values)
+        groups = [np.flatnonzero(np.isclose(s_values, s)) for s in options]
     cols = _finger_cols(finger)
-    best_err = np.full(len(q), np.inf)
-    best = q[:, cols].copy()
-    best_s = np.full(len(q), np.nan) if s_values is None else s_values.copy()
-    trial = q.copy()
-    for s in options:
-        angles, reach, within = finger_ik(model, finger, target, s, segment)
-        trial[:, cols] = angles
-        pose = forward_kinematics(model, trial)
-        _, out = _contact_frames(model, grasp, pose, finger, s)
-        err = np.arccos(np.clip(np.einsum("ni,ni->n", _to_right(model, out), desired), -1, 1))
-        usable = reach & within & (True if s_values is None else np.isclose(s_values, s))
-        if surface is not None:
-            # A pad pressed flat would push the thicker phalanges behind it into the surface.
-            usable &= _digit_clearance(model, surface, finger, trial, wrist, contact_segment(grasp, finger)) > CLEARANCE
-        err = np.where(usable, err, np.inf)
-        better = err < best_err
-        best_err = np.where(better, err, best_err)
-        best = np.where(better[:, None], angles, best)
-        if s_values is None:
-            best_s = np.where(better, s, best_s)
-    q[:, cols] = best
-    return best_s
+    # IK per option (its reach table), then one kinematics and one distance query for all.
+    rows, opt, solved, usable = [], [], [], []
+    for o, (s, idx) in enumerate(zip(options, groups)):
+        angles, reach, within = finger_ik(model, finger, target[idx], s, segment)
+        rows.append(idx)
+        opt.append(np.full(len(idx), o))
+        solved.append(angles)
+        usable.append(reach & within)
+    rows, opt, solved, usable = (np.concatenate(a) for a in (rows, opt, solved, usable))
+    trial = q[rows].copy()
+    trial[:, cols] = solved
+    f = digit_frames(model, finger, trial)[contact_segment(grasp, finger)]
+    out = model.mirror * f[:, :3, 2] if segment == "middle" else f[:, :3, 1]
+    err = np.arccos(np.clip(np.einsum("ni,ni->n", _to_right(model, out), desired[rows]), -1, 1))
+    if surface is not None and usable.any():
+        # A pad pressed flat would push the thicker phalanges behind it into the surface.
+        check = np.flatnonzero(usable)
+        usable[check] = _digit_clearance(model, surface, finger, trial[check], wrist[rows[check]],
+                                         contact_segment(grasp, finger)) > CLEARANCE
+    errors = np.full((len(options), n), np.inf)
+    errors[opt, rows] = np.where(usable, err, np.inf)
+    solutions = np.zeros((len(options), n, 4))
+    solutions[opt, rows] = solved
+    best = np.argmin(errors, axis=0)                 # the first of equal errors, in option order
+    found = np.isfinite(errors[best, np.arange(n)])
+    q[np.ix_(found, cols)] = solutions[best, np.arange(n)][found]
+    if s_values is not None:
+        return s_values.copy()
+    return np.where(found, options[best], np.nan)
 
 
 def _solve_thumb(model, q, inv, axis_world, out_world, s_values=None, surface=None, wrist=None):
@@ -536,22 +551,30 @@ def _solve_thumb(model, q, inv, axis_world, out_world, s_values=None, surface=No
     phalanges out of the surface, given one). Candidates with no option keep their pose."""
     target = _to_right(model, transform_points(inv, axis_world))
     desired = _to_right(model, np.einsum("nij,nj->ni", inv[:, :3, :3], -out_world))
-    options = [(s, tilt) for s in (np.unique(s_values) if s_values is not None else PAD_S) for tilt in THUMB_TILTS]
-    angles, errors = [], []
-    for s, tilt in options:
-        a, reach, within, err = thumb_ik(model, target, desired, s, tilt)
-        usable = reach & within & (True if s_values is None else np.isclose(s_values, s))
-        angles.append(a)
-        errors.append(np.where(usable, err, np.inf))
-    angles, errors = np.stack(angles), np.stack(errors)                        # (O, N, 5), (O, N)
+    n = len(q)
+    if s_values is None:
+        # Options (O = fractions x tilts, fraction-major) all at once, in one IK call.
+        s_opt = np.repeat(np.asarray(PAD_S, float), len(THUMB_TILTS))[:, None]
+        tilt_opt = np.tile(THUMB_TILTS, len(PAD_S))[:, None]
+    else:
+        # Each candidate at its own fraction: its options are the tilts.
+        s_opt = np.broadcast_to(np.asarray(s_values, float), (len(THUMB_TILTS), n))
+        tilt_opt = THUMB_TILTS[:, None]
+    n_opt = len(tilt_opt)
+    shape = (n_opt, n, 3)
+    angles, reach, within, err = thumb_ik(model, np.broadcast_to(target, shape), np.broadcast_to(desired, shape),
+                                          s_opt[..., None], tilt_opt)
+    angles = np.broadcast_to(angles, (n_opt, n, 5))
+    errors = np.broadcast_to(np.where(reach & within, err, np.inf), (n_opt, n)).copy()   # (O, N)
     if surface is not None:
-        # All options at once: one kinematics and one distance query for every candidate.
-        trial = np.broadcast_to(q, (len(options),) + q.shape).copy()
-        trial[..., THUMB_COLS] = angles
-        flat = trial.reshape(-1, q.shape[1])
-        clear = _digit_clearance(model, surface, "thumb", flat, np.tile(wrist, (len(options), 1, 1)),
-                                 "thumb_distal").reshape(len(options), -1)
-        errors = np.where(clear > CLEARANCE, errors, np.inf)
+        # One kinematics and one distance query for every usable option of every candidate.
+        o_i, n_i = np.nonzero(np.isfinite(errors))
+        if len(o_i):
+            trial = q[n_i].copy()
+            trial[:, THUMB_COLS] = angles[o_i, n_i]
+            clear = _digit_clearance(model, surface, "thumb", trial, wrist[n_i], "thumb_distal")
+            blocked = ~(clear > CLEARANCE)
+            errors[o_i[blocked], n_i[blocked]] = np.inf
     best = np.argmin(errors, axis=0)
     found = np.isfinite(errors[best, np.arange(len(q))])
     q[np.ix_(found, THUMB_COLS)] = angles[best, np.arange(len(q))][found]
@@ -568,11 +591,11 @@ def _nearest_on_contact_segment(model, grasp, q, wrist, surface, digit):
 def _contact_axis_points(model, grasp, q, wrist, digit):
     """World points of the contact segment's axis (N, SAMPLES, 3) and the segment's radius."""
     seg = contact_segment(grasp, digit)
-    heads, tails, radii = capsules(model, q)
-    i = _SEG_INDEX[seg]
-    t = np.linspace(0, 1, SAMPLES_PER_SEGMENT)
-    pts = heads[:, i, None] + (tails - heads)[:, i, None] * t[:, None]
-    return transform_points(wrist[:, None], pts), radii[i]
+    # The digit's own kinematics only: the other digits do not move this segment.
+    f = wrist @ digit_frames(model, seg.split("_")[0], q)[seg]
+    along = segment_length(model, seg) * _AXIS_T
+    pts = f[:, None, :3, 3] + along[:, None] * f[:, None, :3, 0]
+    return pts, segment_radius(model, seg)
 
 
 def _refine(model, surface, grasp, c, exact):
