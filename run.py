@@ -128,6 +128,9 @@ def cmd_test(args):
                "tests/packaging/real_blender_command.py", "--", f"dist/handshape-{version}-linux_x64.zip"])
         stage("real Blender 4.3 GUI under Xvfb: the sidebar tab draws (screenshot out/sidebar.png)",
               ["bash", "tests/packaging/sidebar_screenshot.sh", script, str(ROOT / "out" / "sidebar.png")])
+        stage("real Blender 4.3 GUI under Xvfb: Calculate and Wrap show progress, Esc stops them "
+              "(screenshot out/progress.png)",
+              ["bash", "tests/packaging/gui_progress.sh", script, str(ROOT / "out" / "progress.png")])
     elif args.real_blender == "require":
         results.append(("real Blender (needs root and real-blender.sh)", 1, 0.0))
     else:

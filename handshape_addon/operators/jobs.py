@@ -13,7 +13,9 @@ import bpy
 from .. import api
 from ..solver.progress import run
 
-SLICE_SECONDS = 0.05  # work per timer tick: short enough that Esc and redraws feel immediate
+# Work per timer tick: short enough that Esc feels immediate, long enough that the redraws
+# between ticks (slow on software OpenGL) take a small share of the time.
+SLICE_SECONDS = 0.2
 # Let the user look around while waiting; every other event (edits, undo, tools) waits.
 VIEW_EVENTS = {"MIDDLEMOUSE", "WHEELUPMOUSE", "WHEELDOWNMOUSE", "MOUSEMOVE", "INBETWEEN_MOUSEMOVE",
                "TRACKPADPAN", "TRACKPADZOOM", "MOUSEROTATE", "NDOF_MOTION"}
@@ -47,7 +49,7 @@ class SteppedOperator:
             self._end(context)
             self.report({"INFO"}, f"{self.bl_label} cancelled: nothing was changed")
             return {"CANCELLED"}
-        if event.type != "TIMER" or event.timer is not self._timer:
+        if event.type != "TIMER":  # any window timer is a chance to step; events carry no timer id
             return {"PASS_THROUGH"} if event.type in VIEW_EVENTS else {"RUNNING_MODAL"}
         deadline = time.perf_counter() + SLICE_SECONDS
         try:
@@ -69,9 +71,11 @@ class SteppedOperator:
         return {"RUNNING_MODAL"}
 
     def _status(self, context, fraction, stage):
-        context.window_manager.progress_update(int(100 * fraction))
-        context.workspace.status_text_set(f"Handshape {self.bl_label}: {stage}, {100 * fraction:.0f} % "
-                                          "(Esc to cancel)")
+        text = f"Handshape {self.bl_label}: {stage}, {100 * fraction:.0f} % (Esc to cancel)"
+        if text != getattr(self, "_shown", None):  # each new text redraws the status bar
+            self._shown = text
+            context.window_manager.progress_update(int(100 * fraction))
+            context.workspace.status_text_set(text)
 
     def _end(self, context):
         wm = context.window_manager
