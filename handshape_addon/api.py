@@ -14,7 +14,7 @@ import math
 
 import bpy
 
-from . import rig
+from . import rig, transaction
 from .solver import DOF_NAMES, SIDES, ModelError, load_model, rig_layout
 from .solver.model import HandModel
 from .solver.progress import run, scaled
@@ -48,9 +48,21 @@ def add_hand(context=None, hand_length=0.19, side="RIGHT", location=(0.0, 0.0, 0
     except ValueError as exc:
         raise HandshapeError(f"Cannot add a hand: {exc}") from None
     name = name or ("Hand" + rig_layout.suffix(side))
-    hand = rig.build_hand(context, model, name, tuple(location))
+    _check_collection(context, "Add Hand")
+    try:
+        hand = rig.build_hand(context, model, name, tuple(location))  # removes what it made if it fails
+    except Exception as exc:
+        raise HandshapeError(f"Add Hand failed half-way: nothing was changed ({type(exc).__name__}: {exc})") \
+            from exc
     context.scene.handshape.hand = hand
     return hand
+
+
+def _check_collection(context, what):
+    collection = context.collection
+    if collection.library is not None:
+        raise HandshapeError(f"{what}: the active collection '{collection.name}' is linked from a library, so "
+                             "nothing can be added to it: click a local collection in the Outliner first")
 
 
 def check_hand(hand) -> None:
@@ -164,6 +176,7 @@ def add_object(context=None, shape="CYLINDER", dimensions=(0.04, 0.04, 0.10), lo
         raise HandshapeError(f"Dimensions {tuple(dimensions)} must be three sizes between 0.001 and 2 m")
     if not all(math.isfinite(v) for v in tuple(location) + tuple(rotation)):
         raise HandshapeError("Location and rotation must be finite numbers")
+    _check_collection(context, "Add Object")
     if shape == "SPHERE":
         dims = [dims[0]] * 3
     if shape == "CYLINDER":
@@ -182,13 +195,21 @@ def add_object(context=None, shape="CYLINDER", dimensions=(0.04, 0.04, 0.10), lo
         bm.to_mesh(mesh)
     finally:
         bm.free()
-    obj = bpy.data.objects.new(name or shape.capitalize(), mesh)
-    obj.location = location
-    obj.rotation_euler = rotation
-    context.collection.objects.link(obj)
-    obj.handshape.primitive = shape
-    obj.handshape.primitive_size = dims
-    obj.color = (0.35, 0.55, 0.85, 1.0)
+    obj = None
+    try:
+        obj = bpy.data.objects.new(name or shape.capitalize(), mesh)
+        obj.location = location
+        obj.rotation_euler = rotation
+        obj.handshape.primitive = shape
+        obj.handshape.primitive_size = dims
+        obj.color = (0.35, 0.55, 0.85, 1.0)
+        context.collection.objects.link(obj)
+    except Exception as exc:
+        if obj is not None:
+            bpy.data.objects.remove(obj)
+        bpy.data.meshes.remove(mesh)
+        raise HandshapeError(f"Add Object failed half-way: nothing was changed ({type(exc).__name__}: {exc})") \
+            from exc
     context.scene.handshape.target = obj
     return obj
 
@@ -328,9 +349,9 @@ def apply_candidate(hand, index=None):
     if not 0 <= index < len(hs.candidates):
         raise HandshapeError(f"Candidate {index + 1} does not exist: there are {len(hs.candidates)}")
     cand = hs.candidates[index]
-    hs.active_candidate = index
     set_joint_angles(hand, {d: math.degrees(a) for d, a in zip(DOF_NAMES, cand.angles)}, update=False)
     set_wrist(hand, [cand.wrist[4 * r:4 * r + 4] for r in range(4)])
+    hs.active_candidate = index
     return cand
 
 
@@ -345,9 +366,10 @@ def calculate(hand, target, grasp="PINCH", friction=0.5, ranking="EPSILON", cand
 def calculate_steps(hand, target, grasp="PINCH", friction=0.5, ranking="EPSILON", candidates=5, seed=0):
     """`calculate` as a solve of steps; the scene changes only after the last one."""
     result = yield from plan_steps(hand, target, grasp, friction, ranking, candidates, seed)
-    store_result(hand, target, result)
-    if result.valid:
-        apply_candidate(hand, 0)
+    with transaction.hand_write(hand, "Calculate"):
+        store_result(hand, target, result)
+        if result.valid:
+            apply_candidate(hand, 0)
     return result
 
 
@@ -358,9 +380,8 @@ def animate(hand, frame_start=1, frame_end=40, context=None):
     penetration along the planned path in metres.
 
     Only the hand's joint and root channels get keys; keys already there outside the range,
-    and on every other channel and object, stay.
+    and on every other channel and object, stay. A write that fails half-way changes nothing.
     """
-    from . import keys
     from .scene_geometry import TargetError, surface_for
     from .solver.animation import reach_keys
     context = _context(context)
@@ -390,28 +411,38 @@ def animate(hand, frame_start=1, frame_end=40, context=None):
                                       np.array(cand.approach), cand.standoff, frame_start, frame_end)
     except ValueError as exc:
         raise HandshapeError(str(exc)) from None
-    bones = [pb.name for pb in hand.pose.bones]
-    keys.clear_range(hand, keys.channels_of(hand, bones), frame_start, frame_end)
+    with transaction.hand_write(hand, "Animate", context):
+        _key_poses(hand, [(key.frame, key.angles, key.wrist) for key in plan_keys], frame_start, frame_end)
+        context.scene.frame_set(frame_end)
+    return worst
+
+
+def _key_poses(hand, poses, frame_start, frame_end):
+    """Replace the hand's joint and root keys in the frame range by `poses`, a list of
+    (frame, joint angles in radians, wrist 4x4 in armature space), interpolated linearly.
+
+    Every channel interpolates linearly between its keys: that is the motion the path was
+    checked on (Bezier easing would move the fingers differently between keys and could
+    bring them into the object). Animators can ease it in the Graph Editor.
+    """
+    from . import keys
+    channels = keys.channels_of(hand, [pb.name for pb in hand.pose.bones])
+    keys.clear_range(hand, channels, frame_start, frame_end)
     root = _root(hand)
     quat_prev = None
-    for key in plan_keys:
-        set_joint_angles(hand, {d: math.degrees(a) for d, a in zip(DOF_NAMES, key.angles)}, update=False)
-        set_wrist(hand, key.wrist.tolist(), update=False)
+    for frame, angles, wrist in poses:
+        set_joint_angles(hand, {d: math.degrees(a) for d, a in zip(DOF_NAMES, angles)}, update=False)
+        set_wrist(hand, [list(r) for r in wrist], update=False)
         if quat_prev is not None and quat_prev.dot(root.rotation_quaternion) < 0:
             root.rotation_quaternion = -root.rotation_quaternion  # keep the shorter way round
         quat_prev = root.rotation_quaternion.copy()
         for pb in hand.pose.bones:
             if pb == root:
-                keys.insert(hand, pb, "location", key.frame)
-                keys.insert(hand, pb, "rotation_quaternion", key.frame)
+                keys.insert(hand, pb, "location", frame)
+                keys.insert(hand, pb, "rotation_quaternion", frame)
             else:
-                keys.insert(hand, pb, "rotation_euler", key.frame)
-    # Every channel interpolates linearly between its keys: that is the motion the path
-    # was checked on (Bezier easing would move the fingers differently between keys and
-    # could bring them into the object). Animators can ease it in the Graph Editor.
-    keys.set_interpolation(hand, keys.channels_of(hand, bones), frame_start, frame_end, "LINEAR")
-    context.scene.frame_set(frame_end)
-    return worst
+                keys.insert(hand, pb, "rotation_euler", frame)
+    keys.set_interpolation(hand, channels, frame_start, frame_end, "LINEAR")
 
 
 # -- wrap -------------------------------------------------------------------------------------
@@ -428,8 +459,7 @@ def wrap(hand, target, approach="PALM_NORMAL", direction=(0.0, 0.0, -1.0), step_
 
 def wrap_steps(hand, target, approach="PALM_NORMAL", direction=(0.0, 0.0, -1.0), step_degrees=2.0, frame_start=1,
                frame_end=60, context=None):
-    """`wrap` as a solve of steps; the scene changes only after the last one."""
-    from . import keys
+    """`wrap` as a solve of steps; the scene changes only after the last one, all or nothing."""
     from .scene_geometry import BVHOverlapQuery, TargetError, surface_for
     from .solver import wrap as wrap_solver
     import numpy as np
@@ -462,9 +492,6 @@ def wrap_steps(hand, target, approach="PALM_NORMAL", direction=(0.0, 0.0, -1.0),
     except wrap_solver.WrapError as exc:
         raise HandshapeError(f"Cannot wrap '{target.name}': {exc}") from None
 
-    bones = [pb.name for pb in hand.pose.bones]
-    keys.clear_range(hand, keys.channels_of(hand, bones), frame_start, frame_end)
-    root = _root(hand)
     q = np.zeros(len(DOF_NAMES))
     for dof, deg in wrap_solver.THUMB_PRESHAPE.items():
         q[DOF_NAMES.index(dof)] = math.radians(deg)
@@ -476,27 +503,19 @@ def wrap_steps(hand, target, approach="PALM_NORMAL", direction=(0.0, 0.0, -1.0),
     for k, (dof, angle, _) in enumerate(result.stops):
         q[DOF_NAMES.index(dof)] = angle
         poses.append((arrive + int(round((k + 1) * closing / len(result.stops))), q.copy(), result.wrist))
-    for frame, angles, wrist in poses:
-        set_joint_angles(hand, {d: math.degrees(a) for d, a in zip(DOF_NAMES, angles)}, update=False)
-        set_wrist(hand, wrist.tolist(), update=False)
-        for pb in hand.pose.bones:
-            if pb == root:
-                keys.insert(hand, pb, "location", frame)
-                keys.insert(hand, pb, "rotation_quaternion", frame)
-            else:
-                keys.insert(hand, pb, "rotation_euler", frame)
-    # Linear: each joint sweeps only the angles the closing checked.
-    keys.set_interpolation(hand, keys.channels_of(hand, bones), frame_start, frame_end, "LINEAR")
-    hand[rig.DIP_PROPERTY] = False  # each bone closed on its own (SPEC 4)
-    hand.update_tag()
-    hs = hand.handshape
-    side = hs.side
-    hs.wrap_target = target.name
-    hs.wrap_contacts = ", ".join(rig_layout.bone_name(s, side) for s in result.contacts)
-    hs.wrap_ratio = result.contact_ratio
-    hs.wrap_penetration = result.max_penetration
-    hs.wrap_message = "; ".join(result.warnings)
-    context.scene.frame_set(frame_end)
+    side = hand.handshape.side
+    contacts = ", ".join(rig_layout.bone_name(s, side) for s in result.contacts)
+    with transaction.hand_write(hand, "Wrap", context):
+        _key_poses(hand, poses, frame_start, frame_end)  # linear: each joint sweeps only what the closing checked
+        hand[rig.DIP_PROPERTY] = False  # each bone closed on its own (SPEC 4)
+        hand.update_tag()
+        hs = hand.handshape
+        hs.wrap_target = target.name
+        hs.wrap_contacts = contacts
+        hs.wrap_ratio = result.contact_ratio
+        hs.wrap_penetration = result.max_penetration
+        hs.wrap_message = "; ".join(result.warnings)
+        context.scene.frame_set(frame_end)
     return result
 
 

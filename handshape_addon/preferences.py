@@ -35,13 +35,22 @@ def preferences(context=None):
     return addon.preferences if addon is not None else None
 
 
+FIELDS = ("hand_length", "side", "friction", "frame_start", "frame_end")
+
+
 def apply_defaults(scene, prefs):
-    """Copy the preferences into a scene's settings, once: later the scene keeps its own."""
+    """Copy the preferences into a scene's settings, once: later the scene keeps its own.
+
+    Only settings still at their built-in defaults are filled in: what the user already set
+    in a scene (a new one, or a file saved where no preferences were applied) stays.
+    """
     s = scene.handshape
     if s.defaults_applied or prefs is None:
         return
-    s.hand_length, s.side, s.friction = prefs.hand_length, prefs.side, prefs.friction
-    s.frame_start, s.frame_end = prefs.frame_start, prefs.frame_end
+    props = s.bl_rna.properties
+    for name in FIELDS:
+        if getattr(s, name) == props[name].default:
+            setattr(s, name, getattr(prefs, name))
     s.defaults_applied = True
 
 

@@ -127,8 +127,12 @@ def render_grasp_preview(context, hand, target, filepath, views=("FRONT", "SIDE"
     markers, marker_mesh = _markers(scene, points)
     hidden = {o.name: o.hide_render for o in scene.objects}
     keep = {hand, target, *skins, *markers}
-    settings = (scene.render.engine, scene.render.resolution_x, scene.render.resolution_y, scene.render.filepath,
-                scene.display.shading.color_type)
+    # Everything render_workbench sets, to put back afterwards.
+    settings = [(owner, attr, getattr(owner, attr)) for owner, attrs in (
+        (scene.render, ("engine", "resolution_x", "resolution_y", "resolution_percentage", "filepath",
+                        "film_transparent")),
+        (scene.render.image_settings, ("file_format",)),
+        (scene.display.shading, ("light", "color_type", "show_cavity", "show_shadows"))) for attr in attrs]
     try:
         for o in scene.objects:
             o.hide_render = o not in keep
@@ -143,6 +147,6 @@ def render_grasp_preview(context, hand, target, filepath, views=("FRONT", "SIDE"
         for name, value in hidden.items():
             if name in scene.objects:
                 scene.objects[name].hide_render = value
-        (scene.render.engine, scene.render.resolution_x, scene.render.resolution_y, scene.render.filepath,
-         scene.display.shading.color_type) = settings
+        for owner, attr, value in settings:
+            setattr(owner, attr, value)
     return filepath

@@ -30,14 +30,20 @@ def _matrix(spec):
 def build_hand(context, model: HandModel, name: str, location) -> bpy.types.Object:
     """Create the armature and its skins in the active collection; return the armature.
 
-    On any failure everything created so far is removed, so the scene is left as it was.
+    On any failure everything created so far is removed and the selection is put back, so
+    the scene is left as it was.
     """
     created = []
+    layer = context.view_layer
+    active, selected = layer.objects.active, [o for o in layer.objects if o.select_get()]
     try:
         return _build(context, model, name, location, created)
     except Exception:
         for block in reversed(created):
             _remove(block)
+        for obj in selected:
+            obj.select_set(True)
+        layer.objects.active = active
         raise
 
 
