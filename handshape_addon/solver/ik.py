@@ -19,6 +19,14 @@ import numpy as np
 from .model import DOF_INDEX, HandModel
 
 _TABLE = 512
+# Radians. A chain near full extension (PIP or thumb MCP at 0) determines its angles only to
+# about the square root of the rounding error (~1e-8 rad), so an exact pose at a limit may
+# come back a few 1e-8 rad outside it: within this tolerance an angle counts as inside and
+# is put on the limit. Every angle returned is inside the limits; a target without an
+# in-limit solution is flagged (`reachable` or `within_limits` False), never answered with
+# an out-of-limit angle.
+LIMIT_TOL = 1e-6
+_ON_AXIS = 1e-9  # metres
 
 
 def _wrap(a):
@@ -26,14 +34,21 @@ def _wrap(a):
 
 
 def _in(a, limits):
-    return (a >= limits[0] - 1e-9) & (a <= limits[1] + 1e-9)
+    return (a >= limits[0] - LIMIT_TOL) & (a <= limits[1] + LIMIT_TOL)
+
+
+def _inside_and_clamped(angles, lo, hi):
+    """(angles clipped into [lo, hi], whether all were within LIMIT_TOL of it)."""
+    within = np.all((angles >= lo - LIMIT_TOL) & (angles <= hi + LIMIT_TOL), axis=-1)
+    return np.clip(angles, lo, hi), within
 
 
 def finger_ik(model: HandModel, finger: str, targets, s, segment="distal"):
     """Joint angles putting the axis point at fraction `s` of `segment` (distal or middle) on `targets`.
 
     Returns (angles (..., 4) as abd, mcp, pip, dip; reachable (...,) bool; within_limits (...,) bool).
-    Unreachable targets get the closest reachable PIP (fully flexed or straight).
+    Unreachable targets get the closest reachable PIP (fully flexed or straight). The angles
+    are always inside the limits (clipped where the solution is not: within_limits False).
     """
     f = model.fingers[finger]
     L1, L2, L3 = f.lengths
@@ -47,39 +62,57 @@ def finger_ik(model: HandModel, finger: str, targets, s, segment="distal"):
     flip = ~_in(abd, lim["abd"]) & _in(_wrap(abd + np.pi), lim["abd"])
     abd = np.where(flip, _wrap(abd + np.pi), abd)
     u = np.where(flip, -u, u)
+    # A target on (or within rounding of) the palmar axis through the MCP lies in every
+    # finger plane, and its computed abduction is arbitrary: the in-limit abduction nearest
+    # to it serves as well, the target at most _ON_AXIS off that plane.
+    abd_in = np.clip(abd, lim["abd"][0], lim["abd"][1])
+    on_axis = np.abs(u * np.sin(abd - abd_in)) <= _ON_AXIS
+    u = np.where(on_axis, u * np.cos(abd - abd_in), u)
+    abd = np.where(on_axis, abd_in, abd)
     v = d[..., 1]
     rho = np.hypot(u, v)
 
+    # The point is a sum of links a_j at angles t_j * pip from the proximal axis.
     if segment == "distal":
-        def point(pip):
-            a, b = pip, (1 + k) * pip
-            qx = L1 + L2 * np.cos(a) + s * L3 * np.cos(b)
-            qy = L2 * np.sin(a) + s * L3 * np.sin(b)
-            return qx, qy, -L2 * np.sin(a) - (1 + k) * s * L3 * np.sin(b), L2 * np.cos(a) + (1 + k) * s * L3 * np.cos(b)
+        links = ((L1, 0.0), (L2, 1.0), (s * L3, 1.0 + k))
     elif segment == "middle":
-        def point(pip):
-            return L1 + s * L2 * np.cos(pip), s * L2 * np.sin(pip), -s * L2 * np.sin(pip), s * L2 * np.cos(pip)
+        links = ((L1, 0.0), (s * L2, 1.0))
     else:
         raise ValueError(f"finger IK reaches the distal or middle phalanx, not {segment!r}")
+
+    def point(pip):
+        return (sum(a * np.cos(t * pip) for a, t in links), sum(a * np.sin(t * pip) for a, t in links))
+
+    # Straight reach R0 minus the reach, squared, without cancellation:
+    # R0^2 - r^2 = 4 sum_{j<l} a_j a_l sin^2((t_l - t_j) pip / 2) = phi(pip)^2, and phi grows
+    # linearly from pip = 0, where r itself is flat (Newton on r converges slowly there).
+    pairs = [(a * b, tb - ta) for i, (a, ta) in enumerate(links) for b, tb in links[i + 1:]]
+    curvature = np.sqrt(sum(w * dt * dt for w, dt in pairs))  # phi'(0)
+
+    def phi(pip):
+        h = 4 * sum(w * np.sin(dt * pip / 2) ** 2 for w, dt in pairs)
+        dh = 2 * sum(w * dt * np.sin(dt * pip) for w, dt in pairs)
+        f = np.sqrt(h)
+        return f, np.where(f > 1e-12, dh / (2 * np.maximum(f, 1e-12)), curvature)
+
+    straight = sum(a for a, _ in links)
+    phi_target = np.sqrt(np.maximum((straight - rho) * (straight + rho), 0.0))
     pip_grid = np.linspace(lim["pip"][0], lim["pip"][1], _TABLE)
-    gx, gy, _, _ = point(pip_grid)
-    reach = np.hypot(gx, gy)  # decreasing in pip
+    reach = np.hypot(*point(pip_grid))  # decreasing in pip
     order = np.argsort(reach)
     pip = np.interp(rho, reach[order], pip_grid[order])
     reachable = (rho >= reach.min() - 1e-9) & (rho <= reach.max() + 1e-9)
-    for _ in range(2):  # Newton on |point(pip)| = rho, from the table's estimate
-        qx, qy, dqx, dqy = point(pip)
-        r = np.hypot(qx, qy)
-        slope = (qx * dqx + qy * dqy) / np.maximum(r, 1e-12)
-        step = np.where(np.abs(slope) > 1e-9, (r - rho) / np.where(np.abs(slope) > 1e-9, slope, 1.0), 0.0)
+    for _ in range(4):  # Newton on phi(pip) = phi_target, from the table's estimate
+        f, slope = phi(pip)
+        step = (f - phi_target) / np.maximum(slope, 1e-12)
         pip = np.clip(pip - np.where(reachable, step, 0.0), lim["pip"][0], lim["pip"][1])
-    qx, qy, _, _ = point(pip)
+    qx, qy = point(pip)
     mcp = _wrap(np.arctan2(v, u) - np.arctan2(qy, qx))
     dip = k * pip
     angles = np.stack([abd, mcp, pip, dip], axis=-1)
     lo = np.array([lim[n][0] for n in ("abd", "mcp", "pip", "dip")])
     hi = np.array([lim[n][1] for n in ("abd", "mcp", "pip", "dip")])
-    within = np.all((angles >= lo - 1e-9) & (angles <= hi + 1e-9), axis=-1)
+    angles, within = _inside_and_clamped(angles, lo, hi)
     return angles, reachable, within
 
 
@@ -102,7 +135,8 @@ def thumb_ik(model: HandModel, targets, pad_normals, s, tilt=0.0):
     desired normal, turned by `tilt` radians (the caller searches tilts when the exact
     orientation is out of reach). Returns (angles (..., 5) as tr, tm, mcp, tw, ip;
     reachable; within_limits; normal_error (...,) radians between the pad normal and the
-    desired normal).
+    desired normal). The angles are always inside the limits (clipped where the solution is
+    not: within_limits False).
     """
     t = model.thumb
     L1, L2, L3 = t.lengths
@@ -115,13 +149,13 @@ def thumb_ik(model: HandModel, targets, pad_normals, s, tilt=0.0):
     joint = p - s * L3 * np.stack([np.cos(distal_angle), np.sin(distal_angle)], axis=-1)
     r2 = np.einsum("...i,...i", joint, joint)
     c2 = (r2 - L1 ** 2 - L2 ** 2) / (2 * L1 * L2)
-    reachable = np.abs(c2) <= 1.0
+    reachable = np.abs(c2) <= 1.0 + 1e-9  # a straight thumb (MCP 0) rounds to either side of 1
     mcp = np.arccos(np.clip(c2, -1.0, 1.0))
     tm = _wrap(np.arctan2(joint[..., 1], joint[..., 0]) - np.arctan2(L2 * np.sin(mcp), L1 + L2 * np.cos(mcp)))
     ip = _wrap(distal_angle - tm - mcp)
     angles = np.stack([tr, tm, mcp, np.zeros_like(tr), ip], axis=-1)
     lim = model.limits[[DOF_INDEX[f"thumb_{d}"] for d in ("tr", "tm", "mcp", "tw", "ip")]]
-    within = np.all((angles >= lim[:, 0] - 1e-9) & (angles <= lim[:, 1] + 1e-9), axis=-1)
+    angles, within = _inside_and_clamped(angles, lim[:, 0], lim[:, 1])
     # The pad normal actually reached: in-plane at distal_angle + 90 degrees.
     pad_plane = np.stack([np.cos(distal_angle + np.pi / 2), np.sin(distal_angle + np.pi / 2)], axis=-1)
     pad_base = np.stack([pad_plane[..., 1], pad_plane[..., 0] * roll_dir_y, pad_plane[..., 0] * roll_dir_z], axis=-1)

@@ -5,7 +5,9 @@ before use, and a bad value raises `ModelError` naming the file, the key and the
 """
 from __future__ import annotations
 
+import itertools
 import math
+import reprlib
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -18,6 +20,7 @@ SIDES = ("RIGHT", "LEFT")
 HAND_LENGTH_RANGE = (0.05, 0.40)
 
 DEFAULT_RIG_FILE = Path(__file__).resolve().parents[2] / "rigs" / "human_hand.toml"
+MAX_FILE_BYTES = 1_000_000  # the shipped file is a few kB
 
 FINGER_DOFS = ("abd", "mcp", "pip", "dip")
 THUMB_DOFS = ("tr", "tm", "mcp", "tw", "ip")
@@ -32,7 +35,7 @@ class ModelError(ValueError):
 
     def __init__(self, path, key, value, problem):
         self.path, self.key, self.value, self.problem = str(path), key, value, problem
-        shown = repr(value)
+        shown = _SHORT_REPR.repr(value)  # bounded work and length for huge values
         if len(shown) > 60:
             shown = shown[:57] + "..."
         where = f"{self.path}: key '{key}'" if key else self.path
@@ -40,6 +43,9 @@ class ModelError(ValueError):
 
 
 _MISSING = object()
+_SHORT_REPR = reprlib.Repr()
+_SHORT_REPR.maxlist = _SHORT_REPR.maxdict = 6
+_SHORT_REPR.maxstring = _SHORT_REPR.maxother = 60
 
 
 @dataclass(frozen=True)
@@ -114,21 +120,33 @@ def rotation_xyz(degrees):
     return rz @ ry @ rx
 
 
+def _dotted(parts):
+    return "".join(f"[{p}]" if isinstance(p, int) else (f".{p}" if i else p) for i, p in enumerate(parts))
+
+
 class _Reader:
-    """Typed access to the parsed TOML that names the dotted key on every failure."""
+    """Typed access to the parsed TOML that names the dotted key on every failure.
+
+    Every key read is remembered, so that `check_no_unknown_keys` can refuse the rest.
+    """
 
     def __init__(self, path, data):
         self.path, self.data = path, data
+        self.read = set()  # key paths as tuples (a quoted key with a dot is one part)
 
     def _get(self, key):
+        parts = tuple(key.split("."))
         node = self.data
-        for part in key.split("."):
-            if not isinstance(node, dict) or part not in node:
+        for i, part in enumerate(parts):
+            if not isinstance(node, dict):
+                raise ModelError(self.path, _dotted(parts[:i]), node, "expected a table")
+            if part not in node:
                 raise ModelError(self.path, key, _MISSING, "missing")
             node = node[part]
+            self.read.add(parts[:i + 1])
         return node
 
-    def number(self, key, positive=False, nonnegative=False, node=_MISSING):
+    def number(self, key, positive=False, nonnegative=False, at_most=None, node=_MISSING):
         v = self._get(key) if node is _MISSING else node
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             raise ModelError(self.path, key, v, f"expected a number, got {type(v).__name__}")
@@ -139,19 +157,47 @@ class _Reader:
             raise ModelError(self.path, key, v, "expected a positive number")
         if nonnegative and v < 0:
             raise ModelError(self.path, key, v, "expected a number >= 0")
+        if at_most is not None and abs(v) > at_most:
+            raise ModelError(self.path, key, v, f"expected a number of magnitude at most {at_most:g}")
         return v
 
-    def vector(self, key, n, positive=False, node=_MISSING):
+    def vector(self, key, n, positive=False, at_most=None, node=_MISSING):
         v = self._get(key) if node is _MISSING else node
         if not isinstance(v, list) or len(v) != n:
-            raise ModelError(self.path, key, v, f"expected a list of {n} numbers")
-        return [self.number(f"{key}[{i}]", positive=positive, node=x) for i, x in enumerate(v)]
+            what = f"a list of {len(v)}" if isinstance(v, list) else type(v).__name__
+            raise ModelError(self.path, key, v, f"expected a list of {n} numbers, got {what}")
+        return [self.number(f"{key}[{i}]", positive=positive, at_most=at_most, node=x) for i, x in enumerate(v)]
 
     def table_list(self, key):
         v = self._get(key)
         if not isinstance(v, list) or not all(isinstance(x, dict) for x in v):
             raise ModelError(self.path, key, v, "expected an array of tables ([[...]])")
         return v
+
+    def entry(self, key, index, entry, name):
+        """Field `name` of the table `entry`, element `index` of the array of tables `key`."""
+        parts = tuple(key.split(".")) + (index, name)
+        if name not in entry:
+            raise ModelError(self.path, _dotted(parts), _MISSING, "missing")
+        self.read.add(parts)
+        return entry[name]
+
+    def check_no_unknown_keys(self, node=None, parts=()):
+        """Refuse any key the loader did not read: a typo, or something that does not belong."""
+        node = self.data if node is None else node
+        for name, value in node.items():
+            here = parts + (name,)
+            if here not in self.read:
+                known = sorted(p[-1] for p in self.read if len(p) == len(here) and p[:-1] == parts
+                               and isinstance(p[-1], str))
+                where = f"[{_dotted(parts)}]" if parts else "the top level"
+                raise ModelError(self.path, _dotted(here), value,
+                                 f"unknown key: {where} has only {', '.join(known)}")
+            if isinstance(value, dict):
+                self.check_no_unknown_keys(value, here)
+            elif isinstance(value, list) and value and all(isinstance(x, dict) for x in value):
+                for i, x in enumerate(value):
+                    self.check_no_unknown_keys(x, here + (i,))
 
 
 def load_model(path=None, hand_length=None, side="RIGHT") -> HandModel:
@@ -160,6 +206,9 @@ def load_model(path=None, hand_length=None, side="RIGHT") -> HandModel:
     if side not in SIDES:
         raise ValueError(f"unknown side {side!r}: use one of {', '.join(SIDES)}")
     try:
+        if path.is_file() and path.stat().st_size > MAX_FILE_BYTES:
+            raise ModelError(path, None, _MISSING, f"the file is {path.stat().st_size} bytes: a hand model is "
+                                                   f"a few kB (at most {MAX_FILE_BYTES})")
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise ModelError(path, None, _MISSING, "hand model file not found") from None
@@ -169,36 +218,47 @@ def load_model(path=None, hand_length=None, side="RIGHT") -> HandModel:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ModelError(path, None, _MISSING, f"not valid TOML ({exc})") from None
+    except RecursionError:
+        raise ModelError(path, None, _MISSING, "not valid TOML (arrays or tables nested too deeply)") from None
     r = _Reader(path, data)
 
-    reference = r.number("hand.reference_length", positive=True)
-    if hand_length is None:
-        hand_length = r.number("hand.default_length", positive=True)
-    hand_length = float(hand_length)
     lo, hi = HAND_LENGTH_RANGE
+    lengths_in_range = f"expected a hand length of {lo:.2f}-{hi:.2f} m"
+    reference = r.number("hand.reference_length", positive=True)
+    if not lo <= reference <= hi:
+        raise ModelError(path, "hand.reference_length", reference, lengths_in_range)
+    default = r.number("hand.default_length", positive=True)
+    if not lo <= default <= hi:
+        raise ModelError(path, "hand.default_length", default, lengths_in_range)
+    hand_length = default if hand_length is None else float(hand_length)
     if not (math.isfinite(hand_length) and lo <= hand_length <= hi):
         raise ValueError(f"hand length {hand_length!r} m is outside {lo:.2f}-{hi:.2f} m")
     hl = hand_length
     radius_scale = 1e-3 * hl / reference
-    palm = r.number("hand.palm_half_thickness_mm", positive=True) * radius_scale
+    # Positions and lengths are fractions of the hand length, radii millimetres of flesh:
+    # beyond these bounds a value is a mistake, not a hand.
+    frac, mm = 1.0, 50.0
+    palm = r.number("hand.palm_half_thickness_mm", positive=True, at_most=mm) * radius_scale
 
     fingers = {}
     for f in FINGERS:
         k = f"fingers.{f}"
-        base = np.array(r.vector(f"{k}.metacarpal_base", 3)) * hl
-        mcp = np.array(r.vector(f"{k}.mcp", 3)) * hl
+        base = np.array(r.vector(f"{k}.metacarpal_base", 3, at_most=frac)) * hl
+        mcp = np.array(r.vector(f"{k}.mcp", 3, at_most=frac)) * hl
         if np.linalg.norm(mcp - base) < 1e-3 * hl:
             raise ModelError(path, f"{k}.mcp", r._get(f"{k}.mcp"), "must lie away from metacarpal_base")
-        lengths = tuple(r.number(f"{k}.{s}", positive=True) * hl for s in ("proximal", "middle", "distal"))
-        radii = tuple(x * radius_scale for x in r.vector(f"{k}.radius_mm", 3, positive=True))
+        lengths = tuple(r.number(f"{k}.{s}", positive=True, at_most=frac) * hl
+                        for s in ("proximal", "middle", "distal"))
+        radii = tuple(x * radius_scale for x in r.vector(f"{k}.radius_mm", 3, positive=True, at_most=mm))
         fingers[f] = FingerModel(f, base, mcp, lengths, (palm,) + radii)
 
     thumb = ThumbModel(
-        cmc=np.array(r.vector("thumb.cmc", 3)) * hl,
-        base_rotation=rotation_xyz(r.vector("thumb.base_rotation_deg", 3)),
-        tr_offset=r.number("thumb.tr_offset", nonnegative=True) * hl,
-        lengths=tuple(r.number(f"thumb.{s}", positive=True) * hl for s in ("metacarpal", "proximal", "distal")),
-        radii=tuple(x * radius_scale for x in r.vector("thumb.radius_mm", 3, positive=True)),
+        cmc=np.array(r.vector("thumb.cmc", 3, at_most=frac)) * hl,
+        base_rotation=rotation_xyz(r.vector("thumb.base_rotation_deg", 3, at_most=180.0)),
+        tr_offset=r.number("thumb.tr_offset", nonnegative=True, at_most=frac) * hl,
+        lengths=tuple(r.number(f"thumb.{s}", positive=True, at_most=frac) * hl
+                      for s in ("metacarpal", "proximal", "distal")),
+        radii=tuple(x * radius_scale for x in r.vector("thumb.radius_mm", 3, positive=True, at_most=mm)),
     )
     if thumb.tr_offset > 0:
         raise ModelError(path, "thumb.tr_offset", r._get("thumb.tr_offset"),
@@ -211,25 +271,36 @@ def load_model(path=None, hand_length=None, side="RIGHT") -> HandModel:
             raise ModelError(path, f"limits.{dof}", [a, b], "minimum is greater than maximum")
         if a < -180 or b > 180:
             raise ModelError(path, f"limits.{dof}", [a, b], "limits must lie within -180..180 degrees")
+        if dof.endswith("_pip") and a < 0:
+            # The finger IK relies on the reach shrinking as the PIP flexes from 0.
+            raise ModelError(path, f"limits.{dof}", [a, b], "a PIP cannot hyperextend: the minimum must be >= 0")
         limits[i] = np.radians([a, b])
 
     dip_per_pip = r.number("coupling.dip_per_pip", nonnegative=True)
     if dip_per_pip > 1.5:
         raise ModelError(path, "coupling.dip_per_pip", dip_per_pip, "expected a ratio between 0 and 1.5")
     inequalities = []
-    for i, entry in enumerate(r.table_list("coupling.mcp_difference")):
+    neighbours = list(itertools.pairwise(FINGERS))
+    entries = r.table_list("coupling.mcp_difference")
+    for i, entry in enumerate(entries):
         k = f"coupling.mcp_difference[{i}]"
-        pair = entry.get("fingers", _MISSING)
-        if pair is _MISSING:
-            raise ModelError(path, f"{k}.fingers", _MISSING, "missing")
-        if not (isinstance(pair, list) and len(pair) == 2 and all(p in FINGERS for p in pair) and pair[0] != pair[1]):
+        pair = r.entry("coupling.mcp_difference", i, entry, "fingers")
+        if not (isinstance(pair, list) and len(pair) == 2 and all(isinstance(p, str) and p in FINGERS for p in pair)
+                and pair[0] != pair[1]):
             raise ModelError(path, f"{k}.fingers", pair, f"expected two different fingers of {', '.join(FINGERS)}")
-        if "range" not in entry:
-            raise ModelError(path, f"{k}.range", _MISSING, "missing")
-        a, b = r.vector(f"{k}.range", 2, node=entry["range"])
+        if tuple(pair) not in neighbours or any((a, b) == tuple(pair) for a, b, _, _ in inequalities):
+            raise ModelError(path, f"{k}.fingers", pair, "expected each pair of neighbours once, in order: "
+                             + ", ".join(f"[{a}, {b}]" for a, b in neighbours))
+        a, b = r.vector(f"{k}.range", 2, node=r.entry("coupling.mcp_difference", i, entry, "range"))
         if a >= b:
             raise ModelError(path, f"{k}.range", [a, b], "lower bound must be below upper bound")
+        if not a < 0 < b:
+            raise ModelError(path, f"{k}.range", [a, b], "must allow equal flexions: lower < 0 < upper")
         inequalities.append((pair[0], pair[1], math.radians(a), math.radians(b)))
+    if len(inequalities) != len(neighbours):
+        missing = [f"[{a}, {b}]" for a, b in neighbours if not any((a, b) == (x, y) for x, y, _, _ in inequalities)]
+        raise ModelError(path, "coupling.mcp_difference", entries, f"missing the pairs {', '.join(missing)}")
+    r.check_no_unknown_keys()
 
     return HandModel(
         source=str(path), hand_length=hl, side=side, fingers=fingers, thumb=thumb,

@@ -33,6 +33,9 @@ FORCE_CLOSURE_MIN_EPSILON = 1e-9
 _WRENCH_RANK_RTOL = 1e-9
 # Below this length a tangent projection is too short to give a direction.
 _SHORT_PROJECTION = 1e-6
+# Principal spreads of the contacts closer than this fraction of the largest are equal: their
+# axes are not unique.
+_DEGENERATE_RTOL = 1e-6
 
 
 def _points(points):
@@ -83,7 +86,7 @@ def friction_cone_edges(normals, mu, edges=8, reference=None):
     return normals[:, None, :] + mu * tangents
 
 
-def _grasp_fixed_references(points, normals):
+def _grasp_fixed_references(points, normals, centre_of_mass):
     """Per contact, a direction attached to the contact set to orient its cone polygon.
 
     A discretised cone makes epsilon depend on the polygon's phase (up to ~3% with 8 edges),
@@ -92,13 +95,34 @@ def _grasp_fixed_references(points, normals):
     plane normal of three contacts), or the broadest where a normal lies within 30 degrees
     of it; one of the two is always at least 60 degrees from n. An axis's sign is arbitrary,
     which turns the polygon by half a turn: the same polygon for an even number of edges.
-    Where the axis in use is not unique (equal spread along two axes, e.g. contacts at a
-    regular tetrahedron's vertices) the phase is whatever the eigensolver returns, and
-    epsilon may move by those few percent when such a grasp is rotated.
+    Where an axis is not unique, the eigensolver's pick would follow rounding, so it is
+    replaced by one the contacts define. No flattest axis (collinear contacts, e.g. every
+    pair): across the broadest, the direction to the centre of mass, else the normals' mean
+    part across it, else the world axis least aligned with it (the grasp is then symmetric
+    about it). No broadest axis (equal spread in the plane, e.g. an equilateral triangle):
+    each contact's own direction from the centre of the contacts, in that plane. Where
+    neither is unique (contacts at a regular tetrahedron's vertices) the phase is whatever
+    the eigensolver returns, and epsilon may move by those few percent when such a grasp is
+    moved or rotated.
     """
-    spread = points - points.mean(axis=0)
-    _, axes = np.linalg.eigh(spread.T @ spread)
+    centre = points.mean(axis=0)
+    spread = points - centre
+    spreads, axes = np.linalg.eigh(spread.T @ spread)
     flattest, broadest = axes[:, 0], axes[:, -1]
+    tie = _DEGENERATE_RTOL * spreads[2]
+    if spreads[1] - spreads[0] <= tie < spreads[2] - spreads[1]:
+        length = np.sqrt(spreads[2])
+        for across, shortest in ((np.asarray(centre_of_mass, float) - centre, _SHORT_PROJECTION * length),
+                                 (normals.sum(axis=0), _SHORT_PROJECTION),
+                                 (np.eye(3)[np.argmin(np.abs(broadest))], 0.0)):
+            across = across - (across @ broadest) * broadest
+            if np.linalg.norm(across) > shortest:
+                flattest = across / np.linalg.norm(across)
+                break
+    elif spreads[2] - spreads[1] <= tie < spreads[1] - spreads[0]:
+        own = spread - np.outer(spread @ flattest, flattest)
+        size = np.linalg.norm(own, axis=1, keepdims=True)
+        broadest = np.where(size > _SHORT_PROJECTION * np.sqrt(spreads[2]), own / np.maximum(size, 1e-300), broadest)
     sin_to_flattest = np.linalg.norm(np.cross(normals, flattest), axis=-1)
     return np.where((sin_to_flattest < 0.5)[:, None], broadest, flattest)
 
@@ -110,7 +134,7 @@ def primitive_wrenches(points, normals, centre_of_mass, torque_scale, mu, edges=
     rotate with the grasp (see _grasp_fixed_references).
     """
     points, normals = _points(points), _unit_normals(normals)
-    forces = friction_cone_edges(normals, mu, edges, _grasp_fixed_references(points, normals))
+    forces = friction_cone_edges(normals, mu, edges, _grasp_fixed_references(points, normals, centre_of_mass))
     arms = points - np.asarray(centre_of_mass, float)
     torques = np.cross(arms[:, None, :], forces) / torque_scale
     return np.concatenate([forces, torques], axis=-1).reshape(-1, 6)
@@ -123,19 +147,36 @@ def epsilon(points, normals, centre_of_mass, torque_scale, mu=0.5, edges=8) -> f
     origin is b_k, so epsilon = -max_k b_k:
       origin strictly inside:  the distance to the nearest facet hyperplane, > 0;
       origin outside:          minus the largest facet violation, < 0;
-    hence, for a full-rank wrench set, epsilon >= 0 exactly when the origin is in the hull.
+    hence epsilon >= 0 exactly when the origin is in the hull.
     A wrench set of rank < 6 (one or two contacts: two cannot resist torque about the
     line through them; frictionless contacts) has a hull without interior, so no wrench
-    ball fits: 0.0. A hull qhull cannot build is treated the same way.
+    ball fits: 0.0 when the origin is in that flat hull (an antipodal pair), and otherwise
+    the same signed measure taken in the span of the wrenches, < 0. A hull qhull cannot
+    build gives 0.0.
     """
-    from scipy.spatial import ConvexHull, QhullError
-
     wrenches = primitive_wrenches(points, normals, centre_of_mass, torque_scale, mu, edges)
     if len(wrenches) < 7:  # a 6-D hull needs at least seven vertices
         return 0.0
-    singular = np.linalg.svd(wrenches, compute_uv=False)
-    if np.sum(singular > _WRENCH_RANK_RTOL * singular[0]) < 6:
-        return 0.0
+    _, singular, axes = np.linalg.svd(wrenches, full_matrices=False)
+    rank = int(np.sum(singular > _WRENCH_RANK_RTOL * singular[0]))
+    if rank == 6:
+        return _signed_depth(wrenches)
+    return min(0.0, _signed_depth(wrenches @ axes[:rank].T))
+
+
+def _signed_depth(wrenches):
+    """-max_k b_k of the hull of wrenches (N, r) that span their r dimensions (see epsilon)."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    if wrenches.shape[1] == 1:
+        return float(min(wrenches.max(), -wrenches.min()))
+    # Wrenches on a hyperplane of their span that misses the origin (frictionless contacts
+    # whose normals point to one side): the origin is as far outside as that hyperplane.
+    centred = wrenches - wrenches.mean(axis=0)
+    _, singular, axes = np.linalg.svd(centred, full_matrices=False)
+    flat = singular <= _WRENCH_RANK_RTOL * max(singular[0], 1e-300)
+    if flat.any():
+        return -float(np.linalg.norm(axes[flat] @ wrenches.mean(axis=0)))
     try:
         hull = ConvexHull(wrenches)
     except QhullError:

@@ -122,3 +122,182 @@ def test_solver_imports_without_blender():
     out = subprocess.run([sys.executable, "-c", code], cwd=Path(__file__).resolve().parents[2],
                          capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
+
+
+def load_error(path):
+    """The ModelError loading `path` raises; it must name the file and stay short."""
+    with pytest.raises(ModelError) as err:
+        load_model(path)
+    msg = str(err.value)
+    assert str(path) in msg and len(msg) < 400, msg
+    return err.value
+
+
+HUGE_ARRAY = "[" + ", ".join(["0.1"] * 10000) + "]"
+COUPLING = DEFAULT_RIG_FILE.read_text().split("[[coupling.mcp_difference]]")
+THIRD_PAIR = COUPLING[3]
+
+# (old text, new text, key, words): one hostile edit of rigs/human_hand.toml each.
+HOSTILE_EDITS = {
+    # wrong types
+    "string for a number": ("proximal = 0.218", 'proximal = "0.218"', "fingers.index.proximal",
+                            "expected a number, got str"),
+    "number for a list": ("mcp = [0.447, 0.0, 0.113]", "mcp = 0.447", "fingers.index.mcp",
+                          "expected a list of 3 numbers, got float"),
+    "string in a list": ("mcp = [0.447, 0.0, 0.113]", 'mcp = [0.447, "0", 0.113]', "fingers.index.mcp[1]",
+                         "expected a number, got str"),
+    "boolean in a list": ("cmc = [0.22, 0.01, 0.087]", "cmc = [0.22, true, 0.087]", "thumb.cmc[1]",
+                          "expected a number, got bool"),
+    "date for a number": ("distal = 0.121", "distal = 1979-05-27", "thumb.distal", "expected a number, got date"),
+    "table for a number": ("proximal = 0.218", "proximal = { value = 0.218 }", "fingers.index.proximal",
+                           "expected a number, got dict"),
+    "list for a number": ("dip_per_pip = 0.6666666666666666", "dip_per_pip = [0.67]", "coupling.dip_per_pip",
+                          "expected a number, got list"),
+    "string for limits": ("index_abd = [-20.0, 10.0]", 'index_abd = "-20..10"', "limits.index_abd",
+                          "expected a list of 2 numbers, got str"),
+    "three limits": ("index_dip = [0.0, 90.0]", "index_dip = [0.0, 90.0, 5.0]", "limits.index_dip",
+                     "expected a list of 2 numbers, got a list of 3"),
+    "number for a table": ("[hand]", "hand = 3\n[old_hand]", "hand", "expected a table"),
+    "number for a table of tables": ("[fingers.ring]", "[fingers]\nring = 4\n[ring]", "fingers.ring",
+                                     "expected a table"),
+    "number for an array of tables": ("[[coupling.mcp_difference]]" + "[[coupling.mcp_difference]]".join(COUPLING[1:]),
+                                      "mcp_difference = 5\n", "coupling.mcp_difference",
+                                      "expected an array of tables"),
+    # missing keys
+    "missing limit": ("thumb_ip = [0.0, 90.0]      # [T3-2]", "", "limits.thumb_ip", "missing"),
+    "missing range": ("range = [-54.0, 25.0]", "", "coupling.mcp_difference[0].range", "missing"),
+    "missing pair fingers": ('fingers = ["index", "middle"]', "", "coupling.mcp_difference[0].fingers", "missing"),
+    "missing pair": ("[[coupling.mcp_difference]]" + THIRD_PAIR, "", "coupling.mcp_difference",
+                     "missing the pairs [ring, little]"),
+    # negative and zero lengths, radii and scales
+    "negative length": ("distal = 0.121", "distal = -0.121", "thumb.distal", "positive"),
+    "zero length": ("middle = 0.141", "middle = 0", "fingers.index.middle", "positive"),
+    "negative radius": ("radius_mm = [9.5, 8.5, 7.5]", "radius_mm = [9.5, -8.5, 7.5]",
+                        "fingers.index.radius_mm[1]", "positive"),
+    "zero radius": ("radius_mm = [8.0, 7.2, 6.5]", "radius_mm = [8.0, 7.2, 0.0]", "fingers.little.radius_mm[2]",
+                    "positive"),
+    "negative palm": ("palm_half_thickness_mm = 14.0", "palm_half_thickness_mm = -14.0",
+                      "hand.palm_half_thickness_mm", "positive"),
+    "zero reference length": ("reference_length = 0.19", "reference_length = 0", "hand.reference_length",
+                              "positive"),
+    "negative offset": ("tr_offset = 0.0", "tr_offset = -0.1", "thumb.tr_offset", ">= 0"),
+    "zero-length metacarpal": ("mcp = [0.447, 0.0, 0.113]", "mcp = [0.080, 0.0, 0.060]", "fingers.index.mcp",
+                               "away from metacarpal_base"),
+    # NaN and infinity
+    "nan length": ("proximal = 0.218", "proximal = nan", "fingers.index.proximal", "finite"),
+    "inf position": ("cmc = [0.22, 0.01, 0.087]", "cmc = [inf, 0.01, 0.087]", "thumb.cmc[0]", "finite"),
+    "-inf hand length": ("default_length = 0.19", "default_length = -inf", "hand.default_length", "finite"),
+    "nan limit": ("index_abd = [-20.0, 10.0]", "index_abd = [nan, 10.0]", "limits.index_abd[0]", "finite"),
+    "nan rotation": ("base_rotation_deg = [-7.0, 6.0, 5.0]", "base_rotation_deg = [-7.0, -nan, 5.0]",
+                     "thumb.base_rotation_deg[1]", "finite"),
+    # limits
+    "limits reversed": ("thumb_tw = [-15.0, 15.0]", "thumb_tw = [15.0, -15.0]", "limits.thumb_tw",
+                        "minimum is greater"),
+    "limits beyond a turn": ("thumb_tr = [-10.0, 100.0]", "thumb_tr = [-10.0, 1000.0]", "limits.thumb_tr",
+                             "-180..180"),
+    "hyperextending pip": ("ring_pip = [0.0, 110.0]", "ring_pip = [-10.0, 110.0]", "limits.ring_pip",
+                           "minimum must be >= 0"),
+    # magnitudes no hand has
+    "huge length": ("proximal = 0.218", "proximal = 1e300", "fingers.index.proximal", "at most 1"),
+    "huge integer": ("proximal = 0.218", "proximal = 9223372036854775807", "fingers.index.proximal", "at most 1"),
+    "huge radius": ("radius_mm = [12.0, 10.5, 9.5]", "radius_mm = [12.0, 1e6, 9.5]", "thumb.radius_mm[1]",
+                    "at most 50"),
+    "huge rotation": ("base_rotation_deg = [-7.0, 6.0, 5.0]", "base_rotation_deg = [-7.0, 6.0, 1e9]",
+                      "thumb.base_rotation_deg[2]", "at most 180"),
+    "hand length out of range": ("default_length = 0.19", "default_length = 5.0", "hand.default_length",
+                                 "hand length of 0.05-0.40 m"),
+    "reference length out of range": ("reference_length = 0.19", "reference_length = 1e-9", "hand.reference_length",
+                                      "hand length of 0.05-0.40 m"),
+    "huge array": ("cmc = [0.22, 0.01, 0.087]", f"cmc = {HUGE_ARRAY}", "thumb.cmc",
+                   "expected a list of 3 numbers, got a list of 10000"),
+    "huge string": ("proximal = 0.218", f"proximal = '{'9' * 100000}'", "fingers.index.proximal",
+                    "expected a number, got str"),
+    # unknown keys
+    "misspelt key": ("proximal = 0.218", "proximal = 0.218\nproximall = 0.218", "fingers.index.proximall",
+                     "unknown key"),
+    "unknown limit": ("index_abd = [-20.0, 10.0]", "index_abd = [-20.0, 10.0]\nindex_xyz = [0, 1]",
+                      "limits.index_xyz", "unknown key: [limits] has only index_abd"),
+    "unknown table": ("[hand]", "[evil]\ncode = \"__import__('os').system('false')\"\n[hand]", "evil",
+                      "unknown key: the top level has only coupling, fingers, hand, limits, thumb"),
+    "unknown finger": ("[fingers.index]", "[fingers.sixth]\nproximal = 0.2\n[fingers.index]", "fingers.sixth",
+                       "unknown key"),
+    "unknown pair field": ("range = [-54.0, 25.0]", "range = [-54.0, 25.0]\nweight = 1",
+                           "coupling.mcp_difference[0].weight", "unknown key"),
+    "quoted key with a dot": ("[hand]", '"fingers.index" = 1\n[hand]', "fingers.index", "unknown key"),
+    # couplings
+    "dip ratio": ("dip_per_pip = 0.6666666666666666", "dip_per_pip = 3", "coupling.dip_per_pip",
+                  "between 0 and 1.5"),
+    "code for a finger": ('fingers = ["index", "middle"]', "fingers = [\"__import__('os')\", \"middle\"]",
+                          "coupling.mcp_difference[0].fingers", "two different fingers"),
+    "number for a finger": ('fingers = ["index", "middle"]', 'fingers = [1, "middle"]',
+                            "coupling.mcp_difference[0].fingers", "two different fingers"),
+    "pair reversed": ('fingers = ["index", "middle"]', 'fingers = ["middle", "index"]',
+                      "coupling.mcp_difference[0].fingers", "each pair of neighbours once"),
+    "pair not neighbours": ('fingers = ["middle", "ring"]', 'fingers = ["index", "ring"]',
+                            "coupling.mcp_difference[1].fingers", "each pair of neighbours once"),
+    "pair twice": ('fingers = ["middle", "ring"]', 'fingers = ["index", "middle"]',
+                   "coupling.mcp_difference[1].fingers", "each pair of neighbours once"),
+    "range reversed": ("range = [-54.0, 25.0]", "range = [25.0, -54.0]", "coupling.mcp_difference[0].range",
+                       "lower bound must be below"),
+    "range without equal flexion": ("range = [-54.0, 25.0]", "range = [5.0, 25.0]",
+                                    "coupling.mcp_difference[0].range", "lower < 0 < upper"),
+    "code for a number": ("distal = 0.121", "distal = \"__import__('os').system('false')\"", "thumb.distal",
+                          "expected a number, got str"),
+}
+
+
+@pytest.mark.parametrize("old, new, key, words", HOSTILE_EDITS.values(), ids=HOSTILE_EDITS.keys())
+def test_hostile_edits_name_file_key_and_value(tmp_path, old, new, key, words):
+    error = load_error(corrupt(tmp_path, old, new))
+    assert error.key == key and f"'{key}'" in str(error) and words in str(error), str(error)
+    if words != "missing" and not words.startswith("missing the"):
+        assert " = " in str(error), "the value at fault is shown"
+
+
+@pytest.mark.parametrize("content, words", [
+    (b"", "'hand.reference_length': missing"),
+    (b"\xff\xfe\x00h\x00a\x00n\x00d", "cannot read the hand model file"),
+    (b"[hand]\nreference_length = 0.19\x00\n", "not valid TOML"),
+    (b"distal = __import__('os').system('false')\n", "not valid TOML"),
+    (b"cmc = " + b"[" * 5000 + b"]" * 5000 + b"\n", "nested too deeply"),
+    (b"# padding\n" * 110_000, "a hand model is a few kB"),
+], ids=["empty", "utf-16", "nul byte", "bare code", "deep nesting", "too large"])
+def test_unreadable_files_name_the_file(tmp_path, content, words):
+    path = tmp_path / "hand.toml"
+    path.write_bytes(content)
+    assert words in str(load_error(path))
+
+
+def test_a_directory_is_not_a_hand_model(tmp_path):
+    assert "cannot read" in str(load_error(tmp_path))
+
+
+def test_every_truncation_is_a_model_error_or_the_same_model(tmp_path):
+    text = DEFAULT_RIG_FILE.read_text()
+    whole = load_model()
+    for cut in range(0, len(text), 53):
+        path = write(tmp_path, text[:cut])
+        try:
+            model = load_model(path)
+        except ModelError as err:
+            assert str(path) in str(err)
+            continue
+        # Only a comment or blank lines were cut off.
+        assert text[cut:].lstrip().startswith("#") or not text[cut:].strip()
+        np.testing.assert_array_equal(model.limits, whole.limits)
+
+
+def test_nothing_in_the_file_is_evaluated(tmp_path, monkeypatch):
+    import builtins
+    sentinel = tmp_path / "evaluated"
+    code = f"__import__('os').system('touch {sentinel}')"
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("the loader evaluated something")
+
+    for name in ("eval", "exec", "compile"):
+        monkeypatch.setattr(builtins, name, refuse)
+    for old, new in (("distal = 0.121", f'distal = "{code}"'), ("[hand]", f'[hand]\n"{code}" = 1'),
+                     ('fingers = ["index", "middle"]', f'fingers = ["{code}", "middle"]')):
+        load_error(corrupt(tmp_path, old, new))
+    assert not sentinel.exists()
