@@ -28,6 +28,27 @@ def _context(context):
     return context if context is not None else bpy.context
 
 
+def _finite(value):
+    """A finite number, and not Blender's stand-in for infinity: RNA stores inf as FLT_MAX."""
+    return math.isfinite(value) and abs(value) < 1e30
+
+
+def _numbers(values):
+    """Numbers for a message: RNA floats are single precision, so 0.04 would print as 0.03999999910593033."""
+    return ", ".join(f"{float(v):.6g}" for v in values)
+
+
+def object_mode_message(mode, what="It"):
+    """The refusal for a call from another mode than Object Mode: which mode, and how to leave it."""
+    if mode.startswith("EDIT"):
+        name, leave = "Edit Mode", "press Tab to leave it"
+    elif mode == "POSE":
+        name, leave = "Pose Mode", "press Ctrl+Tab to leave it"
+    else:
+        name, leave = mode.replace("_", " ").title() + " Mode", "switch to Object Mode in the 3D Viewport header"
+    return f"{what} works in Object Mode, not {name}: {leave} first"
+
+
 def add_hand(context=None, hand_length=0.19, side="RIGHT", location=(0.0, 0.0, 0.0), rig_file="",
              name=None) -> bpy.types.Object:
     """Build a hand armature with skins in the active collection and make it the scene's hand."""
@@ -35,12 +56,11 @@ def add_hand(context=None, hand_length=0.19, side="RIGHT", location=(0.0, 0.0, 0
     if context.scene is None or context.view_layer is None:
         raise HandshapeError("Add Hand needs a scene: open or create one first")
     if context.mode != "OBJECT":
-        raise HandshapeError(f"Add Hand works in Object Mode, not {context.mode.replace('_', ' ').title()}: "
-                             "press Tab to leave it first")
+        raise HandshapeError(object_mode_message(context.mode, "Add Hand"))
     if side not in SIDES:
         raise HandshapeError(f"Unknown side {side!r}: use RIGHT or LEFT")
-    if len(location) != 3 or not all(math.isfinite(v) for v in location):
-        raise HandshapeError(f"Location {tuple(location)} must be three finite numbers")
+    if len(location) != 3 or not all(_finite(v) for v in location):
+        raise HandshapeError(f"Location ({_numbers(location)}) must be three finite numbers")
     try:
         model = load_model(rig_file or None, hand_length=hand_length, side=side)
     except ModelError as exc:
@@ -76,7 +96,16 @@ def check_hand(hand) -> None:
     missing = [b for b in wanted if b not in hand.pose.bones]
     if missing:
         raise HandshapeError(f"Hand '{hand.name}' is missing bones {', '.join(missing[:4])}"
-                             f"{' ...' if len(missing) > 4 else ''}: add a new hand")
+                             f"{' ...' if len(missing) > 4 else ''} (renamed or deleted): rename them back or "
+                             "undo the edit, or add a new hand")
+
+
+def check_local_hand(hand) -> None:
+    """`check_hand`, and the hand must be local: its pose and results are written."""
+    check_hand(hand)
+    if hand.library is not None or hand.data.library is not None:
+        raise HandshapeError(f"Hand '{hand.name}' is linked from a library: make it local first "
+                             "(Object > Relations > Make Local)")
 
 
 def model_for(hand) -> HandModel:
@@ -91,7 +120,7 @@ def model_for(hand) -> HandModel:
 
 def set_joint_angles(hand, angles: dict, update=True) -> None:
     """Set joint rotations (degrees) by DOF name; limits and couplings act in the evaluated pose."""
-    check_hand(hand)
+    check_local_hand(hand)
     unknown = sorted(set(angles) - set(DOF_NAMES))
     if unknown:
         raise HandshapeError(f"Unknown DOF {', '.join(unknown)}: use {', '.join(DOF_NAMES)}")
@@ -127,7 +156,7 @@ def get_joint_angles(hand) -> dict:
 
 def reset_pose(hand) -> None:
     """All joints to zero and the wrist to the rest pose."""
-    check_hand(hand)
+    check_local_hand(hand)
     for pb in hand.pose.bones:
         pb.rotation_euler = (0.0, 0.0, 0.0)
         pb.rotation_quaternion = (1.0, 0.0, 0.0, 0.0)
@@ -136,7 +165,7 @@ def reset_pose(hand) -> None:
 
 
 def set_dip_coupling(hand, enabled: bool) -> None:
-    check_hand(hand)
+    check_local_hand(hand)
     hand[rig.DIP_PROPERTY] = bool(enabled)
     # Writing an ID property from Python does not tag the drivers that read it.
     hand.update_tag()
@@ -167,14 +196,16 @@ def add_object(context=None, shape="CYLINDER", dimensions=(0.04, 0.04, 0.10), lo
     """
     import bmesh
     context = _context(context)
-    if context.scene is None or context.mode != "OBJECT":
-        raise HandshapeError("Add Object works in Object Mode: press Tab to leave Edit Mode first")
+    if context.scene is None:
+        raise HandshapeError("Add Object needs a scene: open or create one first")
+    if context.mode != "OBJECT":
+        raise HandshapeError(object_mode_message(context.mode, "Add Object"))
     if shape not in ("BOX", "CYLINDER", "SPHERE"):
         raise HandshapeError(f"Unknown shape {shape!r}: use BOX, CYLINDER or SPHERE")
     dims = [float(v) for v in dimensions]
     if len(dims) != 3 or not all(math.isfinite(v) and 0.001 <= v <= 2.0 for v in dims):
-        raise HandshapeError(f"Dimensions {tuple(dimensions)} must be three sizes between 0.001 and 2 m")
-    if not all(math.isfinite(v) for v in tuple(location) + tuple(rotation)):
+        raise HandshapeError(f"Dimensions ({_numbers(dimensions)}) must be three sizes between 0.001 and 2 m")
+    if not all(_finite(v) for v in tuple(location) + tuple(rotation)):
         raise HandshapeError("Location and rotation must be finite numbers")
     _check_collection(context, "Add Object")
     if shape == "SPHERE":
@@ -228,6 +259,8 @@ def clear_target(context=None) -> str:
         if mesh.users == 0:
             bpy.data.meshes.remove(mesh)
         return f"Removed '{name}'"
+    if target.library is not None:
+        return f"'{name}' is no longer the target (it is linked from a library, so it stays)"
     return f"'{name}' is no longer the target (it was not made by Add Object, so it stays)"
 
 
@@ -235,13 +268,12 @@ def clear_target(context=None) -> str:
 
 def _check_grasp_inputs(hand, target):
     from .scene_geometry import TargetError, check_target, hand_scale_ok
-    check_hand(hand)
-    if hand.library is not None or hand.data.library is not None:
-        raise HandshapeError(f"Hand '{hand.name}' is linked from a library: make it local first "
-                             "(Object > Relations > Make Local)")
+    check_local_hand(hand)
     uniform, _ = hand_scale_ok(hand)
     if not uniform:
-        raise HandshapeError(f"Hand '{hand.name}' is scaled non-uniformly: apply or reset its scale first")
+        scale = ", ".join(f"{v:.3g}" for v in hand.matrix_world.to_scale())
+        raise HandshapeError(f"Hand '{hand.name}' is scaled non-uniformly ({scale}): give it the same scale on X, "
+                             "Y and Z (Alt+S clears it)")
     try:
         check_target(target)
     except TargetError as exc:
@@ -265,11 +297,13 @@ def plan_steps(hand, target, grasp="PINCH", friction=0.5, ranking="EPSILON", can
     bpy.context.view_layer.update()  # world matrices of objects moved since the last update
     yield 0.0, "reading the target"
     try:
-        surface = surface_for(hand, target)
+        surface = surface_for(hand, target, check_size=lambda extents: planner.check_size(model, grasp, extents))
         return (yield from scaled(planner.plan_steps(model, surface, grasp, friction, ranking, candidates, seed),
                                   0.05, 1.0))
-    except (TargetError, planner.PlanningError) as exc:
+    except TargetError as exc:
         raise HandshapeError(str(exc)) from None
+    except planner.PlanningError as exc:
+        raise HandshapeError(f"Cannot grasp '{target.name}': {exc}") from None
 
 
 def _root(hand):
@@ -341,13 +375,14 @@ def _vec(v):
 
 def apply_candidate(hand, index=None):
     """Pose the hand as a stored candidate (the active one by default)."""
-    check_hand(hand)
+    check_local_hand(hand)
     hs = hand.handshape
     if not len(hs.candidates):
         raise HandshapeError(f"Hand '{hand.name}' has no stored grasp: click Calculate first")
     index = hs.active_candidate if index is None else index
     if not 0 <= index < len(hs.candidates):
-        raise HandshapeError(f"Candidate {index + 1} does not exist: there are {len(hs.candidates)}")
+        raise HandshapeError(f"Candidate {index + 1} does not exist: '{hand.name}' has {len(hs.candidates)}, "
+                             f"pick 1-{len(hs.candidates)}")
     cand = hs.candidates[index]
     set_joint_angles(hand, {d: math.degrees(a) for d, a in zip(DOF_NAMES, cand.angles)}, update=False)
     set_wrist(hand, [cand.wrist[4 * r:4 * r + 4] for r in range(4)])
@@ -358,7 +393,8 @@ def apply_candidate(hand, index=None):
 def calculate(hand, target, grasp="PINCH", friction=0.5, ranking="EPSILON", candidates=5, seed=0):
     """Plan, store the ranked candidates on the hand and pose it as the best one.
 
-    When nothing is valid the candidates are stored for inspection but the rig is left as it was.
+    When nothing is valid it is a refusal (SPEC 9): the result comes back with the reason, and
+    the hand, its pose and its stored grasp stay as they were.
     """
     return run(calculate_steps(hand, target, grasp, friction, ranking, candidates, seed))
 
@@ -366,10 +402,11 @@ def calculate(hand, target, grasp="PINCH", friction=0.5, ranking="EPSILON", cand
 def calculate_steps(hand, target, grasp="PINCH", friction=0.5, ranking="EPSILON", candidates=5, seed=0):
     """`calculate` as a solve of steps; the scene changes only after the last one."""
     result = yield from plan_steps(hand, target, grasp, friction, ranking, candidates, seed)
+    if not result.valid:
+        return result  # the previous grasp stays stored and posed
     with transaction.hand_write(hand, "Calculate"):
         store_result(hand, target, result)
-        if result.valid:
-            apply_candidate(hand, 0)
+        apply_candidate(hand, 0)
     return result
 
 
@@ -393,7 +430,8 @@ def animate(hand, frame_start=1, frame_end=40, context=None):
         raise HandshapeError(f"Hand '{hand.name}' has no grasp to animate: click Calculate first")
     cand = hs.candidates[hs.active_candidate]
     if not cand.valid:
-        raise HandshapeError("The active candidate is not a valid grasp: pick a valid one or Calculate again")
+        raise HandshapeError(f"Candidate {hs.active_candidate + 1} of '{hand.name}' is not a valid grasp "
+                             f"({cand.failures or 'no reason stored'}): pick a valid one or Calculate again")
     target = bpy.data.objects.get(hs.result_target)
     if target is None:
         raise HandshapeError(f"The grasped object '{hs.result_target}' is gone: Calculate again")
@@ -472,21 +510,24 @@ def wrap_steps(hand, target, approach="PALM_NORMAL", direction=(0.0, 0.0, -1.0),
     if not (isinstance(frame_start, int) and isinstance(frame_end, int)) or frame_end - frame_start < 22:
         raise HandshapeError(f"Frame range {frame_start}-{frame_end}: the end must come at least 22 frames "
                              "after the start (the approach and 15 closing joints)")
-    model = model_for(hand)
-    bpy.context.view_layer.update()
-    yield 0.0, "reading the target"
-    try:
-        surface, (verts, tris) = surface_for(hand, target, with_mesh=True)
-    except TargetError as exc:
-        raise HandshapeError(str(exc)) from None
-    yield 0.05, "building the contact test"
-    query = BVHOverlapQuery(surface, verts, tris, model)
     custom = None
     if approach == "CUSTOM":
         d = hand.matrix_world.inverted().to_3x3() @ _vec(direction)
         if d.length < 1e-9:
             raise HandshapeError("The custom approach direction is zero: give a direction")
         custom = np.array(d.normalized())
+    model = model_for(hand)
+    bpy.context.view_layer.update()
+    yield 0.0, "reading the target"
+    try:
+        surface, (verts, tris) = surface_for(hand, target, with_mesh=True,
+                                             check_size=lambda extents: wrap_solver.check_size(model, extents))
+    except TargetError as exc:
+        raise HandshapeError(str(exc)) from None
+    except wrap_solver.WrapError as exc:
+        raise HandshapeError(f"Cannot wrap '{target.name}': {exc}") from None
+    yield 0.05, "building the contact test"
+    query = BVHOverlapQuery(surface, verts, tris, model)
     try:
         result = yield from scaled(wrap_solver.wrap_steps(model, surface, query, custom, step_degrees), 0.1, 1.0)
     except wrap_solver.WrapError as exc:
@@ -534,6 +575,10 @@ def render_preview(hand, target, filepath, views=("FRONT", "SIDE", "TOP"), conte
     path = Path(filepath)
     if path.suffix.lower() != ".png":
         raise HandshapeError(f"Preview file {filepath!r} must end in .png")
-    path.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise HandshapeError(f"Cannot write the preview to {path}: {exc.strerror} ({exc.filename}): "
+                             "pick another file") from None
     preview.render_grasp_preview(context, hand, target, str(path), order)
     return str(path)

@@ -38,7 +38,7 @@ def check_target(target):
         raise TargetError(f"Target '{target.name}' is linked from a library: make it local first "
                           "(Object > Relations > Make Local)")
     if target.handshape.skin_of:
-        raise TargetError(f"'{target.name}' is the skin of a hand, not a target")
+        raise TargetError(f"'{target.name}' is the skin of a hand, not a target: pick the mesh to grasp")
 
 
 def _analytic(obj, m):
@@ -87,10 +87,20 @@ def evaluated_triangles(obj, depsgraph, matrix):
     return verts, tris.reshape(-1, 3)
 
 
-def surface_for(hand, target, depsgraph=None, with_mesh=False):
+def principal_extents(points):
+    """The spans of `points` along their principal axes, largest first."""
+    centred = points - points.mean(axis=0)
+    _, axes = np.linalg.eigh(centred.T @ centred)
+    return np.sort(np.ptp(centred @ axes, axis=0))[::-1]
+
+
+def surface_for(hand, target, depsgraph=None, with_mesh=False, check_size=None):
     """The target as a solver surface in the hand's armature space; raises TargetError.
 
     With `with_mesh`, also the evaluated triangles (vertices, triangles) in that space.
+    `check_size(extents)`, given a mesh's principal extents (largest first) before its search
+    structures are built, can refuse a size the grasp cannot take at once, even on a
+    million triangles.
     """
     check_target(target)
     m = hand_space(hand, target)
@@ -102,14 +112,20 @@ def surface_for(hand, target, depsgraph=None, with_mesh=False):
     if analytic is not None:
         return analytic, (verts, tris)
     if len(tris) == 0:
-        raise TargetError(f"Target '{target.name}' has no faces: Calculate needs a closed surface")
-    if not np.isfinite(verts).all():
-        raise TargetError(f"Target '{target.name}' has vertices with NaN or infinite coordinates: fix the mesh")
+        raise TargetError(f"Target '{target.name}' has no faces: a grasp needs a closed surface, so fill it "
+                          "(Edit Mode > Face > Fill) or pick another mesh")
+    bad = int((~(np.abs(verts) < 1e30).all(axis=1)).sum())  # NaN, inf, or FLT_MAX (how RNA stores inf)
+    if bad:
+        raise TargetError(f"Target '{target.name}' has {bad} {'vertex' if bad == 1 else 'vertices'} with NaN or "
+                          "infinite coordinates: fix or delete them in Edit Mode")
+    if check_size is not None:
+        check_size(principal_extents(verts[np.unique(tris)]))
     surface = BVHSurface(verts, tris)
     if surface.area <= 0:
-        raise TargetError(f"Target '{target.name}' has only faces of zero area")
+        raise TargetError(f"Target '{target.name}' has only faces of zero area: pick another mesh")
     if abs(surface.volume) < 1e-6 * surface.torque_scale ** 3 or surface.extents[-1] < 1e-5:
-        raise TargetError(f"Target '{target.name}' encloses no volume (flat or open): it needs a closed solid")
+        raise TargetError(f"Target '{target.name}' encloses no volume (flat or open): a grasp needs a closed "
+                          "solid, so give it thickness (Solidify modifier) or pick another mesh")
     return (surface, (verts, tris)) if with_mesh else surface
 
 
@@ -162,9 +178,7 @@ class BVHSurface(Surface):
         used = v[np.unique(f)]
         self.bounds = (used.min(axis=0), used.max(axis=0))
         self.torque_scale = float(np.linalg.norm(used - self.centre_of_mass, axis=1).max())
-        centred = used - used.mean(axis=0)
-        _, axes = np.linalg.eigh(centred.T @ centred)
-        self.extents = np.sort(np.ptp(centred @ axes, axis=0))[::-1]
+        self.extents = principal_extents(used)
         self._tree = BVHTree.FromPolygons(v.tolist(), f.tolist(), all_triangles=True)
 
     def _pseudo_normals(self, f, corners, edges, n_vertices):

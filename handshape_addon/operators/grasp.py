@@ -58,11 +58,25 @@ class HANDSHAPE_OT_use_selected(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        obj = context.active_object
-        if obj is None or obj.type != "MESH" or obj.handshape.skin_of:
-            cls.poll_message_set("Select a mesh object (not a hand's skin) first")
+        if not _object_mode_poll(cls, context):
             return False
-        return _object_mode_poll(cls, context)
+        obj = context.active_object
+        if obj is None:
+            cls.poll_message_set("Nothing is active: click a mesh object first")
+            return False
+        if obj.type != "MESH":
+            kind = obj.type.lower()
+            cls.poll_message_set(f"'{obj.name}' is {'an' if kind[0] in 'aeiou' else 'a'} {kind}, not a mesh: "
+                                 "click a mesh object first")
+            return False
+        if obj.handshape.skin_of:
+            cls.poll_message_set(f"'{obj.name}' is the skin of a hand: click the mesh to grasp first")
+            return False
+        if obj.library is not None or obj.data.library is not None:
+            cls.poll_message_set(f"'{obj.name}' is linked from a library: make it local first "
+                                 "(Object > Relations > Make Local)")
+            return False
+        return True
 
     def execute(self, context):
         context.scene.handshape.target = context.active_object
@@ -120,8 +134,9 @@ class HANDSHAPE_OT_calculate(SteppedOperator, bpy.types.Operator):
         s = context.scene.handshape
         name = self.grasp.lower().replace("_", "-")
         if not result.valid:
-            self.report({"WARNING"}, f"No valid {name} grasp of '{s.target.name}': {result.reason}. "
-                                     "The hand was left as it was")
+            self.report({"WARNING"}, f"No valid {name} grasp of '{s.target.name}': {result.reason}. The hand "
+                                     "and its stored grasp were left as they were: try another grasp type, a "
+                                     "higher friction or another placement of the object")
             return {"CANCELLED"}
         m = result.best.metrics
         self.report({"INFO"}, f"{name.capitalize()} grasp of '{s.target.name}' in {result.seconds * 1000:.0f} ms: "

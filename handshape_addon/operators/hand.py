@@ -11,7 +11,7 @@ def _object_mode_poll(cls, context):
         cls.poll_message_set("Needs a scene")
         return False
     if context.mode != "OBJECT":
-        cls.poll_message_set("Works in Object Mode: press Tab to leave Edit Mode first")
+        cls.poll_message_set(api.object_mode_message(context.mode, cls.bl_label))
         return False
     return True
 

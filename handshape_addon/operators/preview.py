@@ -23,6 +23,10 @@ class HANDSHAPE_OT_render_preview(bpy.types.Operator):
 
     def execute(self, context):
         s = context.scene.handshape
+        if self.filepath.startswith("//") and not bpy.data.filepath:
+            self.report({"ERROR"}, f"The file is not saved, so '{self.filepath}' has no folder: save the .blend "
+                                   "first or give an absolute path")
+            return {"CANCELLED"}
         try:
             path = api.render_preview(s.hand, s.target, bpy.path.abspath(self.filepath), self.views, context)
         except api.HandshapeError as exc:

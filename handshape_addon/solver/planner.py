@@ -131,25 +131,33 @@ def plan(model: HandModel, surface, grasp="PINCH", mu=0.5, ranking="EPSILON", ca
     return run(plan_steps(model, surface, grasp, mu, ranking, candidates, seed))
 
 
-def plan_steps(model: HandModel, surface, grasp="PINCH", mu=0.5, ranking="EPSILON", candidates=5, seed=0):
-    """`plan` as a solve that yields (fraction, stage) between its pieces (solver/progress.py)."""
-    t0 = time.perf_counter()
+def check_size(model: HandModel, grasp, extents):
+    """Refuse an object too large or too small for the grasp type (its principal `extents`,
+    largest first); returns the hand's (smallest, largest) opposition widths."""
     if grasp not in GRASPS:
         raise PlanningError(f"unknown grasp type {grasp!r}: use {', '.join(GRASPS)}")
-    if ranking not in ("EPSILON", "CENTROID"):
-        raise PlanningError(f"unknown ranking {ranking!r}: use EPSILON or CENTROID")
-    if not (0.0 <= mu <= 5.0):
-        raise PlanningError(f"friction {mu} is outside 0-5")
     w_min, w_max = aperture_limits(model, grasp)
-    narrowest, widest = float(surface.extents[-1]), float(surface.extents[0])
+    narrowest, widest = float(extents[-1]), float(extents[0])
     # Templates only start the search: a millimetre either side of their widths is fair.
     if narrowest > w_max + 1e-3:
         raise PlanningError(f"object too large for a {grasp.lower().replace('_', '-')} grasp: it is "
                             f"{narrowest * 100:.1f} cm across at its narrowest, this hand spans at most "
-                            f"{w_max * 100:.1f} cm")
+                            f"{w_max * 100:.1f} cm: use a smaller object or a larger hand")
     if widest < w_min - 1e-3:
         raise PlanningError(f"object too small for a {grasp.lower().replace('_', '-')} grasp: it is at most "
-                            f"{widest * 100:.1f} cm across, this grasp needs at least {w_min * 100:.1f} cm")
+                            f"{widest * 100:.1f} cm across, this grasp needs at least {w_min * 100:.1f} cm: use a "
+                            "larger object or a smaller hand")
+    return w_min, w_max
+
+
+def plan_steps(model: HandModel, surface, grasp="PINCH", mu=0.5, ranking="EPSILON", candidates=5, seed=0):
+    """`plan` as a solve that yields (fraction, stage) between its pieces (solver/progress.py)."""
+    t0 = time.perf_counter()
+    if ranking not in ("EPSILON", "CENTROID"):
+        raise PlanningError(f"unknown ranking {ranking!r}: use EPSILON or CENTROID")
+    if not (0.0 <= mu <= 5.0):
+        raise PlanningError(f"friction {mu} is outside 0-5")
+    w_min, w_max = check_size(model, grasp, surface.extents)
     rng = np.random.default_rng(seed)
     yield 0.0, "reading the surface"
     exact, surface = surface, proxy_for(surface)

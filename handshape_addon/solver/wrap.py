@@ -264,6 +264,30 @@ def wrap(model: HandModel, surface, query=None, direction=None, step_degrees=2.0
     return run(wrap_steps(model, surface, query, direction, step_degrees, start_point))
 
 
+def size_limits(model: HandModel):
+    """(smallest, largest) object width in metres a wrap takes.
+
+    Largest (thesis 6.1): the hand (palm, thumb and index: 1.4 HL) must reach around half the
+    girth, so the narrowest extent is at most 2 * 1.4 HL / pi. Smallest: the fingers close
+    around the object against the palm, so its widest extent must be at least a fingertip's
+    breadth (the middle distal skin's diameter); anything smaller falls between the fingers.
+    """
+    return 2 * segment_radius(model, "middle_distal"), 2 * 1.4 * model.hand_length / math.pi
+
+
+def check_size(model: HandModel, extents):
+    """Refuse an object too large or too small to wrap (its principal `extents`, largest first)."""
+    smallest, widest = size_limits(model)
+    if extents[-1] > widest:
+        raise WrapError(f"object too large to wrap: it is {extents[-1] * 100:.1f} cm across at its narrowest, "
+                        f"this hand reaches around at most {widest * 100:.1f} cm: use a smaller object or a "
+                        "larger hand")
+    if extents[0] < smallest:
+        raise WrapError(f"object too small to wrap: it is at most {extents[0] * 100:.1f} cm across, the fingers "
+                        f"close around at least {smallest * 100:.1f} cm (a fingertip's breadth): use a larger "
+                        "object or a smaller hand")
+
+
 def wrap_steps(model: HandModel, surface, query=None, direction=None, step_degrees=2.0, start_point=np.zeros(3)):
     """`wrap` as a solve that yields (fraction, stage) between its pieces (solver/progress.py)."""
     query = query or SurfaceQuery(surface)
@@ -271,11 +295,7 @@ def wrap_steps(model: HandModel, surface, query=None, direction=None, step_degre
         warnings = [f"the mesh has {surface.holes} boundary edges: the wrap uses the surface where it is"]
     else:
         warnings = []
-    # Thesis 6.1: the hand (palm, thumb and index: 1.4 HL) must reach around half the girth.
-    widest = 2 * 1.4 * model.hand_length / math.pi
-    if surface.extents[-1] > widest:
-        raise WrapError(f"object too large to wrap: it is {surface.extents[-1] * 100:.1f} cm across at its "
-                        f"narrowest, this hand reaches around at most {widest * 100:.1f} cm")
+    check_size(model, surface.extents)
     yield 0.0, "facing the object"
     start = wrist_facing(model, surface, direction, start_point)
     palm = start[:3, 1].copy()
