@@ -290,16 +290,17 @@ def plan(hand, target, grasp="PINCH", friction=0.5, ranking="EPSILON", candidate
 
 def plan_steps(hand, target, grasp="PINCH", friction=0.5, ranking="EPSILON", candidates=5, seed=0):
     """`plan` as a solve of (fraction, stage) steps (solver/progress.py), for progress and Esc in the GUI."""
-    from .scene_geometry import TargetError, surface_for
+    from .scene_geometry import TargetError, surface_steps
     from .solver import planner
     _check_grasp_inputs(hand, target)
     model = model_for(hand)
     bpy.context.view_layer.update()  # world matrices of objects moved since the last update
     yield 0.0, "reading the target"
     try:
-        surface = surface_for(hand, target, check_size=lambda extents: planner.check_size(model, grasp, extents))
+        surface = yield from scaled(surface_steps(hand, target, check_size=lambda extents: planner.check_size(
+            model, grasp, extents)), 0.0, 0.3)  # reading a big mesh can take longer than planning on it
         return (yield from scaled(planner.plan_steps(model, surface, grasp, friction, ranking, candidates, seed),
-                                  0.05, 1.0))
+                                  0.3, 1.0))
     except TargetError as exc:
         raise HandshapeError(str(exc)) from None
     except planner.PlanningError as exc:
@@ -498,7 +499,7 @@ def wrap(hand, target, approach="PALM_NORMAL", direction=(0.0, 0.0, -1.0), step_
 def wrap_steps(hand, target, approach="PALM_NORMAL", direction=(0.0, 0.0, -1.0), step_degrees=2.0, frame_start=1,
                frame_end=60, context=None):
     """`wrap` as a solve of steps; the scene changes only after the last one, all or nothing."""
-    from .scene_geometry import BVHOverlapQuery, TargetError, surface_for
+    from .scene_geometry import BVHOverlapQuery, TargetError, surface_steps
     from .solver import wrap as wrap_solver
     import numpy as np
     context = _context(context)
@@ -520,16 +521,16 @@ def wrap_steps(hand, target, approach="PALM_NORMAL", direction=(0.0, 0.0, -1.0),
     bpy.context.view_layer.update()
     yield 0.0, "reading the target"
     try:
-        surface, (verts, tris) = surface_for(hand, target, with_mesh=True,
-                                             check_size=lambda extents: wrap_solver.check_size(model, extents))
+        surface, (verts, tris) = yield from scaled(surface_steps(
+            hand, target, with_mesh=True, check_size=lambda extents: wrap_solver.check_size(model, extents)), 0.0, 0.3)
     except TargetError as exc:
         raise HandshapeError(str(exc)) from None
     except wrap_solver.WrapError as exc:
         raise HandshapeError(f"Cannot wrap '{target.name}': {exc}") from None
-    yield 0.05, "building the contact test"
+    yield 0.3, "building the contact test"
     query = BVHOverlapQuery(surface, verts, tris, model)
     try:
-        result = yield from scaled(wrap_solver.wrap_steps(model, surface, query, custom, step_degrees), 0.1, 1.0)
+        result = yield from scaled(wrap_solver.wrap_steps(model, surface, query, custom, step_degrees), 0.35, 1.0)
     except wrap_solver.WrapError as exc:
         raise HandshapeError(f"Cannot wrap '{target.name}': {exc}") from None
 

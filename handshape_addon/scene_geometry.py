@@ -11,6 +11,7 @@ from __future__ import annotations
 import bpy
 import numpy as np
 
+from .solver.progress import run, scaled
 from .solver.surface import Box, Cylinder, Sphere, Surface
 
 
@@ -87,6 +88,21 @@ def evaluated_triangles(obj, depsgraph, matrix):
     return verts, tris.reshape(-1, 3)
 
 
+def surface_for(hand, target, depsgraph=None, with_mesh=False, check_size=None):
+    """The target as a solver surface in the hand's armature space; raises TargetError.
+
+    With `with_mesh`, also the evaluated triangles (vertices, triangles) in that space.
+    """
+    return run(surface_steps(hand, target, depsgraph, with_mesh, check_size))
+
+
+def used_vertices(triangles, n_vertices):
+    """Mask of the vertices some triangle uses (linear time: no sort of the corners)."""
+    mask = np.zeros(n_vertices, bool)
+    mask[np.asarray(triangles).ravel()] = True
+    return mask
+
+
 def principal_extents(points):
     """The spans of `points` along their principal axes, largest first."""
     centred = points - points.mean(axis=0)
@@ -94,14 +110,13 @@ def principal_extents(points):
     return np.sort(np.ptp(centred @ axes, axis=0))[::-1]
 
 
-def surface_for(hand, target, depsgraph=None, with_mesh=False, check_size=None):
-    """The target as a solver surface in the hand's armature space; raises TargetError.
+def surface_steps(hand, target, depsgraph=None, with_mesh=False, check_size=None):
+    """`surface_for` as a solve (solver/progress.py): a mesh's search structures are built a
+    piece at a time, so Esc can stop even a huge one.
 
-    With `with_mesh`, also the evaluated triangles (vertices, triangles) in that space.
-    `check_size(extents)`, given a mesh's principal extents (largest first) before its search
+    `check_size(extents)`, given a mesh's principal extents (largest first) before those
     structures are built, can refuse a size the grasp cannot take at once, even on a
-    million triangles.
-    """
+    million triangles."""
     check_target(target)
     m = hand_space(hand, target)
     depsgraph = depsgraph or bpy.context.evaluated_depsgraph_get()
@@ -111,6 +126,7 @@ def surface_for(hand, target, depsgraph=None, with_mesh=False, check_size=None):
     verts, tris = evaluated_triangles(target, depsgraph, m)
     if analytic is not None:
         return analytic, (verts, tris)
+    yield 0.1, "reading the mesh"
     if len(tris) == 0:
         raise TargetError(f"Target '{target.name}' has no faces: a grasp needs a closed surface, so fill it "
                           "(Edit Mode > Face > Fill) or pick another mesh")
@@ -119,8 +135,9 @@ def surface_for(hand, target, depsgraph=None, with_mesh=False, check_size=None):
         raise TargetError(f"Target '{target.name}' has {bad} {'vertex' if bad == 1 else 'vertices'} with NaN or "
                           "infinite coordinates: fix or delete them in Edit Mode")
     if check_size is not None:
-        check_size(principal_extents(verts[np.unique(tris)]))
-    surface = BVHSurface(verts, tris)
+        check_size(principal_extents(verts[used_vertices(tris, len(verts))]))
+        yield 0.2, "measuring the mesh"
+    surface = yield from scaled(BVHSurface.steps(verts, tris), 0.2, 1.0)
     if surface.area <= 0:
         raise TargetError(f"Target '{target.name}' has only faces of zero area: pick another mesh")
     if abs(surface.volume) < 1e-6 * surface.torque_scale ** 3 or surface.extents[-1] < 1e-5:
@@ -148,13 +165,27 @@ class BVHSurface(Surface):
     kind = "MESH"
 
     def __init__(self, vertices, triangles):
+        run(self._build(vertices, triangles))
+
+    @classmethod
+    def steps(cls, vertices, triangles):
+        """The build as a solve (solver/progress.py), so Esc can stop it even on millions of
+        triangles: no piece of it takes much more than a second there. Returns the surface."""
+        surface = cls.__new__(cls)
+        yield from surface._build(vertices, triangles)
+        return surface
+
+    def _build(self, vertices, triangles):
         from mathutils.bvhtree import BVHTree
+        stage = "building the mesh's search tree"
         v, f = np.asarray(vertices, float), np.asarray(triangles, np.int64)
         corners = v[f]
         cross = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
-        area2 = np.linalg.norm(cross, axis=1)
+        area2 = np.sqrt(np.einsum("ij,ij->i", cross, cross))
         keep = area2 > 1e-14 * max(float(np.ptp(v, axis=0).max()), 1e-9) ** 2
-        corners, cross, area2, f = corners[keep], cross[keep], area2[keep], f[keep]
+        if not keep.all():
+            corners, cross, area2, f = corners[keep], cross[keep], area2[keep], f[keep]
+        yield 0.1, stage
         origin = v.mean(axis=0)
         rel = corners - origin
         tetra = np.einsum("ij,ij->i", rel[:, 0], np.cross(rel[:, 1], rel[:, 2])) / 6.0
@@ -165,38 +196,53 @@ class BVHSurface(Surface):
         self.face_normals = cross / area2[:, None]
         self.face_areas = area2 / 2
         self.area = float(self.face_areas.sum())
+        yield 0.2, stage
         edges = np.sort(f[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
-        _, uses = np.unique(edges[:, 0] * len(v) + edges[:, 1], return_counts=True)
+        _, edge_id, uses = np.unique(edges[:, 0] * len(v) + edges[:, 1], return_inverse=True, return_counts=True)
         self.holes = int((uses == 1).sum())
         self.closed = self.holes == 0 and not (uses > 2).any()
         self._corners = corners
-        self._features = self._pseudo_normals(f, corners, edges, len(v))
+        yield 0.35, stage
+        self._features = yield from self._pseudo_normals(f, corners, area2, edge_id.reshape(-1, 3), len(v))
         if self.closed and self.volume > 0:
             self.centre_of_mass = origin + (tetra[:, None] * rel.sum(axis=1)).sum(axis=0) / (4 * self.volume)
         else:
             self.centre_of_mass = (self.face_areas[:, None] * corners.sum(axis=1)).sum(axis=0) / (3 * self.area)
-        used = v[np.unique(f)]
+        del rel, tetra
+        used = v[used_vertices(f, len(v))]
         self.bounds = (used.min(axis=0), used.max(axis=0))
         self.torque_scale = float(np.linalg.norm(used - self.centre_of_mass, axis=1).max())
         self.extents = principal_extents(used)
-        self._tree = BVHTree.FromPolygons(v.tolist(), f.tolist(), all_triangles=True)
+        # Lists for the tree, a slice at a time: one tolist() of a million rows takes seconds.
+        lists = []
+        for array in (v, f):
+            rows = []
+            for start in range(0, len(array), 100_000):
+                rows += array[start:start + 100_000].tolist()
+                yield 0.7 + 0.2 * (len(lists) + start / len(array)) / 2, stage
+            lists.append(rows)
+        self._tree = BVHTree.FromPolygons(*lists, all_triangles=True)
 
-    def _pseudo_normals(self, f, corners, edges, n_vertices):
+    def _pseudo_normals(self, f, corners, area2, edge_id, n_vertices):
         """(F, 7, 3): per triangle the normals of its face, its edges AB, BC, CA and its corners."""
         face = self.face_normals
-        key = edges[:, 0] * n_vertices + edges[:, 1]
-        _, edge_id = np.unique(key, return_inverse=True)
-        edge_id = edge_id.reshape(-1, 3)
         sums = np.column_stack([np.bincount(edge_id.ravel(), np.repeat(face[:, i], 3)) for i in range(3)])
-        edge = sums[edge_id]
+        feats = np.empty((len(f), 7, 3))
+        feats[:, 0] = face
+        feats[:, 1:4] = sums[edge_id]
+        del sums
+        yield 0.45, "building the mesh's search tree"
+        # The corner angles: from any corner, the two edges span twice the triangle's area.
         to_next, to_prev = corners[:, [1, 2, 0]] - corners, corners[:, [2, 0, 1]] - corners
-        angle = np.arctan2(np.linalg.norm(np.cross(to_next, to_prev), axis=2),
-                           np.einsum("fki,fki->fk", to_next, to_prev))
-        weighted = angle[..., None] * face[:, None, :]
-        vsum = np.column_stack([np.bincount(f.ravel(), weighted[..., i].ravel(), n_vertices) for i in range(3)])
-        vertex = vsum[f]
-        feats = np.concatenate([face[:, None], edge, vertex], axis=1)
-        return feats / np.maximum(np.linalg.norm(feats, axis=-1, keepdims=True), 1e-300)
+        angle = np.arctan2(np.broadcast_to(area2[:, None], (len(f), 3)), np.einsum("fki,fki->fk", to_next, to_prev))
+        del to_next, to_prev
+        vsum = np.column_stack([np.bincount(f.ravel(), (angle * face[:, None, i]).ravel(), n_vertices)
+                                for i in range(3)])
+        feats[:, 4:] = vsum[f]
+        del vsum
+        yield 0.55, "building the mesh's search tree"
+        feats[:, 1:] /= np.maximum(np.linalg.norm(feats[:, 1:], axis=-1, keepdims=True), 1e-300)
+        return feats
 
     def _nearest(self, points):
         p = np.asarray(points, float)

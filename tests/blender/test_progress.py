@@ -75,3 +75,53 @@ def test_invoke_without_a_window_runs_the_solve_straight_through():
     got = api.get_joint_angles(hand)
     assert all(math.isclose(got[d], math.degrees(a), abs_tol=0.5) for d, a in zip(DOF_NAMES, stored)
                if not d.endswith("_dip"))
+
+
+def _big_sphere(triangles=250_000):
+    """A closed 5 cm UV sphere of about `triangles` triangles, written with foreach_set."""
+    import numpy as np
+    stacks = int(round((triangles / 4) ** 0.5))
+    slices = 2 * stacks
+    polar = np.linspace(0, np.pi, stacks + 1)[1:-1]
+    azimuth = np.linspace(0, 2 * np.pi, slices, endpoint=False)
+    p, a = (g.ravel() for g in np.meshgrid(polar, azimuth, indexing="ij"))
+    verts = np.vstack([[0, 0, 0.025], 0.025 * np.column_stack([np.sin(p) * np.cos(a), np.sin(p) * np.sin(a),
+                                                                np.cos(p)]), [0, 0, -0.025]])
+    j = np.arange(slices)
+    k = (j + 1) % slices
+    tris = [np.column_stack([np.zeros(slices, int), 1 + j, 1 + k])]
+    for i in range(stacks - 2):
+        top, bottom = 1 + i * slices, 1 + (i + 1) * slices
+        tris += [np.column_stack([top + j, bottom + j, bottom + k]), np.column_stack([top + j, bottom + k, top + k])]
+    last = 1 + (stacks - 2) * slices
+    tris.append(np.column_stack([last + j, np.full(slices, len(verts) - 1), last + k]))
+    tris = np.vstack(tris)
+    mesh = bpy.data.meshes.new("Big")
+    mesh.vertices.add(len(verts))
+    mesh.vertices.foreach_set("co", verts.astype("f4").ravel())
+    mesh.loops.add(tris.size)
+    mesh.loops.foreach_set("vertex_index", tris.astype("i4").ravel())
+    mesh.polygons.add(len(tris))
+    mesh.polygons.foreach_set("loop_start", (3 * np.arange(len(tris))).astype("i4"))
+    mesh.update()
+    obj = bpy.data.objects.new("Big", mesh)
+    bpy.context.scene.collection.objects.link(obj)
+    obj.location = (0.3, 0.05, 0.0)
+    return obj
+
+
+@pytest.mark.parametrize("job", ["calculate", "wrap"])
+def test_a_big_mesh_is_read_a_piece_at_a_time_and_a_stop_there_changes_nothing(job):
+    hand = api.add_hand()
+    big = _big_sphere()
+    assert len(big.data.polygons) > 240_000
+    before = _snapshot(hand)
+    solve = api.calculate_steps(hand, big, "TRIPOD") if job == "calculate" else api.wrap_steps(hand, big)
+    building = 0
+    for fraction, stage in solve:
+        building += stage == "building the mesh's search tree"
+        if building == 5:
+            break
+    assert building == 5, "the mesh's search structures must be built in pieces, with a chance to stop between"
+    solve.close()
+    assert _snapshot(hand) == before
