@@ -424,14 +424,19 @@ def _screen(model, surface, grasp, pairs):
 
     q = tpl["q"][m_idx, k_idx]
     heads, tails, radii = capsules(model, q)                                  # (N, S, 3)
-    skip = _screen_mask(grasp)
+    wrist_out = surface.sdf(trans) > 0                                        # (N, R)
+    # Only the segments the screen looks at, and only for wrists outside the object.
+    looked = ~_screen_mask(grasp)
     t = np.array([0.0, 0.5, 1.0])
-    pts = heads[:, :, None] + (tails - heads)[:, :, None] * t[:, None]         # (N, S, 3, 3)
-    world = np.einsum("nrij,nskj->nrski", rot, pts) + trans[:, :, None, None]
-    gap = surface.sdf(world).min(axis=-1) - radii                             # (N, R, S)
-    clearance = np.where(skip, np.inf, gap).min(axis=-1)                      # (N, R)
-    wrist_out = surface.sdf(trans) > 0
-    keep = (clearance > -1.5e-3) & wrist_out
+    pts = heads[:, looked, None] + (tails - heads)[:, looked, None] * t[:, None]   # (N, S', 3, 3)
+    pts = pts.reshape(len(q), -1, 3)
+    n_c, r_c = np.nonzero(wrist_out)
+    # einsum, not a batched matrix product: the same rounding whatever the batch.
+    world = np.einsum("cij,ckj->cki", rot[n_c, r_c], pts[n_c]) + trans[n_c, r_c][:, None]   # (C, S' * 3, 3)
+    gap = surface.sdf(world).reshape(len(n_c), -1, len(t)).min(axis=-1) - radii[looked]
+    clearance = np.full(wrist_out.shape, -np.inf)                             # (N, R)
+    clearance[n_c, r_c] = gap.min(axis=-1)
+    keep = clearance > -1.5e-3
     if not keep.any():
         return None
     n_i, r_i = np.nonzero(keep)
@@ -560,20 +565,12 @@ def _solve_thumb(model, q, inv, axis_world, out_world, s_values=None, surface=No
     target = _to_right(model, transform_points(inv, axis_world))
     desired = _to_right(model, np.einsum("nij,nj->ni", inv[:, :3, :3], -out_world))
     n = len(q)
-    if s_values is None:
-        # Options (O = fractions x tilts, fraction-major) all at once, in one IK call.
-        s_opt = np.repeat(np.asarray(PAD_S, float), len(THUMB_TILTS))[:, None]
-        tilt_opt = np.tile(THUMB_TILTS, len(PAD_S))[:, None]
-    else:
-        # Each candidate at its own fraction: its options are the tilts.
-        s_opt = np.broadcast_to(np.asarray(s_values, float), (len(THUMB_TILTS), n))
-        tilt_opt = THUMB_TILTS[:, None]
-    n_opt = len(tilt_opt)
-    shape = (n_opt, n, 3)
-    angles, reach, within, err = thumb_ik(model, np.broadcast_to(target, shape), np.broadcast_to(desired, shape),
-                                          s_opt[..., None], tilt_opt)
-    angles = np.broadcast_to(angles, (n_opt, n, 5))
-    errors = np.broadcast_to(np.where(reach & within, err, np.inf), (n_opt, n)).copy()   # (O, N)
+    # Options fraction-major; with `s_values` each candidate at its own fraction, so that
+    # its options are the tilts alone. One IK call per option on (N, 3) targets.
+    fractions = PAD_S if s_values is None else (np.asarray(s_values, float)[:, None],)
+    solved = [thumb_ik(model, target, desired, s, tilt) for s in fractions for tilt in THUMB_TILTS]
+    angles = np.stack([a for a, _, _, _ in solved])                            # (O, N, 5)
+    errors = np.stack([np.where(reach & within, err, np.inf) for _, reach, within, err in solved])   # (O, N)
     if surface is not None:
         # One kinematics and one distance query for every usable option of every candidate.
         o_i, n_i = np.nonzero(np.isfinite(errors))
@@ -600,10 +597,11 @@ def _contact_axis_points(model, grasp, q, wrist, digit):
     """World points of the contact segment's axis (N, SAMPLES, 3) and the segment's radius."""
     seg = contact_segment(grasp, digit)
     # The digit's own kinematics only: the other digits do not move this segment.
-    f = wrist @ digit_frames(model, seg.split("_")[0], q)[seg]
-    along = segment_length(model, seg) * _AXIS_T
-    pts = f[:, None, :3, 3] + along[:, None] * f[:, None, :3, 0]
-    return pts, segment_radius(model, seg)
+    f = digit_frames(model, seg.split("_")[0], q)[seg]
+    head = f[:, :3, 3]
+    tail = head + segment_length(model, seg) * f[:, :3, 0]
+    pts = head[:, None] + (tail - head)[:, None] * _AXIS_T[:, None]
+    return transform_points(wrist[:, None], pts), segment_radius(model, seg)
 
 
 def _refine(model, surface, grasp, c, exact):

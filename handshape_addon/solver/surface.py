@@ -81,15 +81,28 @@ class _Placed(Surface):
         self.centre = np.asarray(centre, float).reshape(3)
         self.rotation = np.asarray(rotation, float).reshape(3, 3)
         self.centre_of_mass = self.centre.copy()
+        self._identity = bool(np.array_equal(self.rotation, np.eye(3)))
 
     def _to_local(self, points):
-        return (np.asarray(points, float) - self.centre) @ self.rotation
+        p = np.asarray(points, float) - self.centre
+        return p if self._identity else p @ self.rotation
+
+    def _local_components(self, points):
+        """Local x, y, z of points (..., 3), each a contiguous (...) array."""
+        p = np.asarray(points, float)
+        if self._identity:
+            return p[..., 0] - self.centre[0], p[..., 1] - self.centre[1], p[..., 2] - self.centre[2]
+        d0, d1, d2 = p[..., 0] - self.centre[0], p[..., 1] - self.centre[1], p[..., 2] - self.centre[2]
+        # Element-wise, not a BLAS product: the same rounding for every point, whatever the batch.
+        r = self.rotation
+        return tuple(d0 * r[0, k] + d1 * r[1, k] + d2 * r[2, k] for k in range(3))
 
     def _to_world(self, local, normals):
         return local @ self.rotation.T + self.centre, normals @ self.rotation.T
 
     def sdf(self, points):
-        return self._local_sdf(self._to_local(points))
+        # Component-wise: reductions over a trailing axis of 3 are slow in numpy.
+        return self._sdf_components(*self._local_components(points))
 
     def closest(self, points):
         q, n = self._local_closest(self._to_local(points))
@@ -119,9 +132,13 @@ class Box(_Placed):
         self.volume = float(np.prod(self.size))
 
     def _local_sdf(self, p):
-        q = np.abs(p) - self.half
-        outside = np.linalg.norm(np.maximum(q, 0.0), axis=-1)
-        return outside + np.minimum(q.max(axis=-1), 0.0)
+        return self._sdf_components(p[..., 0], p[..., 1], p[..., 2])
+
+    def _sdf_components(self, x, y, z):
+        qx, qy, qz = np.abs(x) - self.half[0], np.abs(y) - self.half[1], np.abs(z) - self.half[2]
+        mx, my, mz = np.maximum(qx, 0.0), np.maximum(qy, 0.0), np.maximum(qz, 0.0)
+        outside = np.sqrt(mx * mx + my * my + mz * mz)
+        return outside + np.minimum(np.maximum(np.maximum(qx, qy), qz), 0.0)
 
     def _local_closest(self, p):
         q = np.abs(p) - self.half
@@ -169,9 +186,12 @@ class Cylinder(_Placed):
         self.volume = float(np.pi * self.radius ** 2 * self.height)
 
     def _local_sdf(self, p):
-        rho = np.hypot(p[..., 0], p[..., 1])
-        d = np.stack([rho - self.radius, np.abs(p[..., 2]) - self.height / 2], axis=-1)
-        return np.minimum(d.max(axis=-1), 0.0) + np.linalg.norm(np.maximum(d, 0.0), axis=-1)
+        return self._sdf_components(p[..., 0], p[..., 1], p[..., 2])
+
+    def _sdf_components(self, x, y, z):
+        a, b = np.hypot(x, y) - self.radius, np.abs(z) - self.height / 2
+        ma, mb = np.maximum(a, 0.0), np.maximum(b, 0.0)
+        return np.minimum(np.maximum(a, b), 0.0) + np.sqrt(ma * ma + mb * mb)
 
     def _local_closest(self, p):
         r, hh = self.radius, self.height / 2
@@ -236,7 +256,10 @@ class Sphere(_Placed):
         self.volume = float(4 / 3 * np.pi * self.radius ** 3)
 
     def _local_sdf(self, p):
-        return np.linalg.norm(p, axis=-1) - self.radius
+        return self._sdf_components(p[..., 0], p[..., 1], p[..., 2])
+
+    def _sdf_components(self, x, y, z):
+        return np.sqrt(x * x + y * y + z * z) - self.radius
 
     def _local_closest(self, p):
         n = np.asarray(p, float).copy()
