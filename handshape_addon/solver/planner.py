@@ -57,12 +57,15 @@ SAMPLES_PER_SEGMENT = 9
 LINE_CONTACT = 0.3e-3
 
 # Per grasp, abductions (degrees) of the grasping fingers in the opposition library: spread
-# for large objects, converging for small ones.
+# for large objects, converging for small ones. Five fingers also fan out as far as they go
+# (index, ring and little at their limits, the middle straight) to curl around a ball from
+# all sides, the circular precision grasp: how five pads fit around a ball as small as 2 cm.
 TEMPLATE_ABDUCTION = {
     "PINCH": ({"index": 0.0}, {"index": 6.0}),
     "TRIPOD": ({"index": -3.0, "middle": 0.0}, {"index": 5.0, "middle": -3.0}),
     "FIVE_FINGER": ({"index": -8.0, "middle": 0.0, "ring": 6.0, "little": 14.0},
-                    {"index": 4.0, "middle": 1.0, "ring": -2.0, "little": -4.0}),
+                    {"index": 4.0, "middle": 1.0, "ring": -2.0, "little": -4.0},
+                    {"index": -20.0, "middle": 0.0, "ring": 20.0, "little": 40.0}),
     "LATERAL": ({"index": 0.0},),
 }
 _MIRROR = np.array([1.0, 1.0, -1.0])
@@ -187,8 +190,15 @@ def plan_steps(model: HandModel, surface, grasp="PINCH", mu=0.5, ranking="EPSILO
         # generic local optimisation of the whole pose (solver/polish.py), then validate.
         from .polish import polish_steps  # polish builds on this module
         least_bad = sorted(evaluated, key=lambda c: (len(c.failures), c.metrics["u"]))[:POLISHED]
-        q, wrist = yield from scaled(polish_steps(model, surface, grasp, least_bad), 0.7, 0.85)
-        evaluated += _evaluate(model, exact, grasp, q, wrist, mu, search_surface=surface, scored=candidates)
+        q, wrist = yield from scaled(polish_steps(model, surface, grasp, least_bad), 0.7, 0.8)
+        polished = _evaluate(model, exact, grasp, q, wrist, mu, search_surface=surface, scored=candidates)
+        evaluated += polished
+        if not any(c.valid for c in polished):
+            # The polish aims at the middle of every tolerance and so stops short of tight fits
+            # (five pads around a small ball): finish its poses with the dead-zone penalty,
+            # zero anywhere inside the tolerances.
+            q, wrist = yield from scaled(polish_steps(model, surface, grasp, polished, dead_zone=True), 0.8, 0.85)
+            evaluated += _evaluate(model, exact, grasp, q, wrist, mu, search_surface=surface, scored=candidates)
     if not any(c.valid for c in evaluated):
         # Last resort, as a generic optimiser would: whole-pose minimisations from a few
         # seeded random starts around a relaxed preshape.

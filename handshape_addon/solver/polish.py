@@ -9,11 +9,14 @@ Variables: every joint DOF but the DIPs (set to dip_per_pip x PIP, so the coupli
 construction), the wrist translation in decimetres (so a step in it weighs about as much as
 a radian of an angle: L-BFGS is sensitive to scaling) and the wrist rotation vector. One
 penalty term per planner constraint, each a squared violation in units of its tolerance and
-aimed a little inside it, so a total below 1 means every one is met. Not in the penalty:
-the approach path and the opposition chord crossing the object (yes/no tests without a
-gradient); validation checks both. L-BFGS-B because with the constraints in the penalty only
-box bounds (the joint limits) remain; the gradient is by forward differences, all perturbed
-poses in one vectorised call.
+aimed a little inside it, so a total below 1 means every one is met. Tight fits (five pads
+around a 2 cm ball) are valid only at the edges of the tolerances, where this centred
+penalty is not small: when its polish finds nothing valid, the planner finishes the polished
+poses with DeadZonePenalty, the same terms as hinges only outside the tolerances. Not in
+either penalty: the approach path and the opposition chord crossing the object (yes/no tests
+without a gradient); validation checks both. L-BFGS-B because with the constraints in the
+penalty only box bounds (the joint limits) remain; the gradient is by forward differences,
+all perturbed poses in one vectorised call.
 """
 from __future__ import annotations
 
@@ -35,9 +38,19 @@ START_NOISE = math.radians(12.0)
 TRANSLATION_UNIT = 0.1
 FD_STEP = 1e-6
 MARGIN = math.radians(5.0)
+# The dead zone's room to spare inside the tolerances (the validator measures on the exact
+# surface, the polish on the search surface).
+SLACK = 0.1e-3
+ANGLE_SLACK = math.radians(0.5)
 
 
 class GraspPenalty:
+    """Aimed at the middle of the tolerances: every contact gap, depth and overlap at zero,
+    every angle MARGIN inside its tolerance (MARGIN is also the angles' unit)."""
+
+    distance_limits = (0.0, 0.0, 0.0)   # |contact gap|, depth, skin overlap (m): where their hinges start
+    angle_margin = MARGIN
+
     def __init__(self, model, surface, grasp):
         self.model, self.surface, self.grasp = model, surface, grasp
         self.digits = planner.GRASPS[grasp]
@@ -84,6 +97,8 @@ class GraspPenalty:
     def penalty(self, x):
         """Penalties (B,) of poses x (B, n_free + 6)."""
         model, surface = self.model, self.surface
+        gap_limit, depth_limit, overlap_limit = self.distance_limits
+        margin = self.angle_margin
         q, wrist = self.decode(x)
         pose = forward_kinematics(model, q)
         heads = transform_points(wrist[:, None], np.stack([pose.head(s) for s in SEGMENTS], -2))
@@ -91,23 +106,23 @@ class GraspPenalty:
         gaps, nearest = planner.segment_gaps(surface, heads, tails, self.radii)
         contact_near = nearest[:, self.contact_idx]
         points, normals = surface.closest(contact_near)
-        total = ((gaps[:, self.contact_idx] / planner.GAP_TOL) ** 2).sum(axis=1)
-        total += ((np.maximum(-gaps, 0.0) / planner.PENETRATION_TOL) ** 2).sum(axis=1)
+        total = ((np.maximum(np.abs(gaps[:, self.contact_idx]) - gap_limit, 0.0) / planner.GAP_TOL) ** 2).sum(axis=1)
+        total += ((np.maximum(-gaps - depth_limit, 0.0) / planner.PENETRATION_TOL) ** 2).sum(axis=1)
         a, b = planner._OVERLAP_PAIRS[:, 0], planner._OVERLAP_PAIRS[:, 1]
         overlap = self.radii[a] + self.radii[b] - segment_distance(heads[:, a], tails[:, a], heads[:, b], tails[:, b])
-        total += ((np.maximum(overlap, 0.0) / planner.OVERLAP_TOL) ** 2).sum(axis=1)
+        total += ((np.maximum(overlap - overlap_limit, 0.0) / planner.OVERLAP_TOL) ** 2).sum(axis=1)
         opp = planner._opposition(surface, points, normals, wrist)
         for angle in (opp["thumb_angle"], opp["finger_angle"]):
-            total += (np.maximum(angle - (planner.OPPOSITION_TOL - MARGIN), 0.0) / MARGIN) ** 2
+            total += (np.maximum(angle - (planner.OPPOSITION_TOL - margin), 0.0) / margin) ** 2
         # The validator's pad-side test: the surface seen from the contact axis lies on the pad side.
         pad_out = np.stack([planner._contact_frames(model, self.grasp, pose, d, 0.5)[1] for d in self.digits], 1)
         pad_out = np.einsum("nij,ndj->ndi", wrist[:, :3, :3], pad_out)
         toward = normalize(points - contact_near)
         pad_angle = np.arccos(np.clip(np.einsum("ndi,ndi->nd", toward, pad_out), -1, 1))
-        total += ((np.maximum(pad_angle - (planner.PAD_CONE - MARGIN), 0.0) / MARGIN) ** 2).sum(axis=1)
+        total += ((np.maximum(pad_angle - (planner.PAD_CONE - margin), 0.0) / margin) ** 2).sum(axis=1)
         for first, second, lo, hi in model.mcp_difference:
             d = q[:, DOF_INDEX[f"{first}_mcp"]] - q[:, DOF_INDEX[f"{second}_mcp"]]
-            total += (np.maximum(lo + MARGIN - d, 0.0) / MARGIN) ** 2 + (np.maximum(d - hi + MARGIN, 0.0) / MARGIN) ** 2
+            total += (np.maximum(lo + margin - d, 0.0) / margin) ** 2 + (np.maximum(d - hi + margin, 0.0) / margin) ** 2
         return total
 
     def value_and_gradient(self, x):
@@ -123,9 +138,22 @@ class GraspPenalty:
         return result.x, float(result.fun), int(result.nit)
 
 
-def polish_steps(model, surface, grasp, candidates, maxiter=150):
-    """Polish the given planner candidates, one per step (solver/progress.py); returns (q (K, n_dof), wrist (K, 4, 4))."""
-    problem = GraspPenalty(model, surface, grasp)
+class DeadZonePenalty(GraspPenalty):
+    """Zero anywhere inside every tolerance (SLACK, ANGLE_SLACK to spare): each term a squared
+    hinge only outside it. Aimed at the middle, GraspPenalty walks away from tight fits, where
+    no pose is both in contact and well inside the angles (five pads around a 2 cm ball meet
+    the 70-degree pad cone and the 1 mm overlap within a fraction of a degree and of a
+    millimetre); from its result this penalty settles on the nearest pose that is valid."""
+
+    distance_limits = (planner.GAP_TOL - SLACK, planner.PENETRATION_TOL - SLACK, planner.OVERLAP_TOL - SLACK)
+    angle_margin = ANGLE_SLACK
+
+
+def polish_steps(model, surface, grasp, candidates, maxiter=150, dead_zone=False):
+    """Polish the given planner candidates (anything with .angles and .wrist), one per step
+    (solver/progress.py), with GraspPenalty or, `dead_zone`, DeadZonePenalty; returns
+    (q (K, n_dof), wrist (K, 4, 4))."""
+    problem = (DeadZonePenalty if dead_zone else GraspPenalty)(model, surface, grasp)
     xs = []
     for c in candidates:
         xs.append(problem.minimise(problem.encode(c.angles, c.wrist), maxiter)[0])

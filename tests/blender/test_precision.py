@@ -13,11 +13,10 @@ from handshape_addon.solver.planner import GAP_TOL, PENETRATION_TOL
 SIZES = {"thin": (0.015, 0.02), "medium": (0.04, 0.045), "thick": (0.07, 0.07)}
 SHAPES = ("BOX", "CYLINDER", "SPHERE")
 # Cases where the planner finds no valid grasp: it must refuse, name the constraints that
-# failed most and leave the rig as it was. Five fingertip pads (skins 13-15 mm across,
-# overlapping at most 1 mm) around a 2 cm ball, their centroid opposing the thumb: neither the
-# planner, its polish nor random-start optimisation finds one. Not proven infeasible, so
-# listed: a planner that solves it fails here and the list shrinks.
-UNSOLVED = {("SPHERE", "thin", "FIVE_FINGER")}
+# failed most and leave the rig as it was. None left: the last, five fingertip pads around a
+# 2 cm ball, is a tight fit that the fanned five-finger templates and the dead-zone polish
+# find (tests/solver/test_tight_fit.py). A case listed here that the planner solves fails.
+UNSOLVED = set()
 
 
 def make(shape, size, location=(0.3, 0.05, 0.0), rotation=(0.0, 0.0, 0.0)):

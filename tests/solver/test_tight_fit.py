@@ -1,0 +1,76 @@
+"""Five fingertip pads around a 2 cm ball (the thesis matrix's thin sphere): a tight fit the planner finds.
+
+The fit is only valid within a fraction of a millimetre of the 1 mm tolerances and a fraction
+of a degree of the pad cone: the fanned five-finger templates start it and the dead-zone polish
+(polish.DeadZonePenalty) finishes it where the centred one (polish.GraspPenalty) stops short.
+"""
+import math
+
+import numpy as np
+import pytest
+
+from handshape_addon.solver import capsules, load_model, planner
+from handshape_addon.solver.polish import DeadZonePenalty, GraspPenalty
+from handshape_addon.solver.surface import Sphere
+
+BALL = Sphere([0.3, 0.05, 0.0], 0.01)
+
+
+@pytest.fixture(scope="module")
+def right_grasp():
+    return planner.plan(load_model(), BALL, "FIVE_FINGER")
+
+
+def independent_checks(model, sphere, cand):
+    """SPEC 3 from scratch on dense samples (not the planner's), as tests/solver/test_planner.py does."""
+    heads, tails, radii = capsules(model, cand.angles)
+    w = cand.wrist
+    heads, tails = heads @ w[:3, :3].T + w[:3, 3], tails @ w[:3, :3].T + w[:3, 3]
+    t = np.linspace(0, 1, 401)
+    gaps = sphere.sdf(heads[:, None] + (tails - heads)[:, None] * t[:, None]).min(axis=1) - radii
+    assert gaps.min() >= -planner.PENETRATION_TOL - 1e-5
+    pads = [planner._SEG_INDEX[f"{d}_distal"] for d in planner.GRASPS["FIVE_FINGER"]]
+    assert np.abs(gaps[pads]).max() <= planner.GAP_TOL + 1e-5
+    assert model.within_limits(cand.angles) and model.mcp_inequalities_hold(cand.angles)
+    np.testing.assert_allclose(model.couple_dip(cand.angles), cand.angles, atol=1e-12)
+    # Opposition from the contacts: the thumb's inward normal against the line to the others' centroid.
+    pts = np.array([c.point for c in cand.contacts])
+    line = pts[1:].mean(axis=0) - pts[0]
+    inward = (sphere.centre - pts[0]) / np.linalg.norm(sphere.centre - pts[0])
+    assert math.degrees(math.acos(np.clip(line @ inward / np.linalg.norm(line), -1, 1))) <= 20.0 + 1e-6
+
+
+@pytest.mark.parametrize("side", ["RIGHT", "LEFT"])
+def test_the_planner_finds_a_five_finger_grasp_of_a_2_cm_sphere(side, right_grasp):
+    model = load_model(side=side)
+    result = right_grasp if side == "RIGHT" else planner.plan(model, BALL, "FIVE_FINGER")
+    assert result.valid, result.reason
+    assert [c.digit for c in result.best.contacts] == ["thumb", "index", "middle", "ring", "little"]
+    assert result.best.metrics["force_closure"]
+    independent_checks(model, BALL, result.best)
+    if side == "RIGHT":  # deterministic through the fallbacks too
+        again = planner.plan(model, BALL, "FIVE_FINGER")
+        np.testing.assert_array_equal(again.best.angles, result.best.angles)
+        np.testing.assert_array_equal(again.best.wrist, result.best.wrist)
+
+
+def test_the_centred_polish_walks_away_from_the_fit_and_the_dead_zone_brings_it_back(right_grasp):
+    model = load_model()
+    cand = right_grasp.best
+    centred, dead_zone = GraspPenalty(model, BALL, "FIVE_FINGER"), DeadZonePenalty(model, BALL, "FIVE_FINGER")
+    x = centred.encode(cand.angles, cand.wrist)
+    # Aimed at the middle of every tolerance, the centred penalty finds no pose both in contact
+    # and well inside the angles here: it is far from zero at the grasp and minimising it loses it.
+    assert centred.penalty(x[None])[0] > 1.0
+    assert dead_zone.penalty(x[None])[0] < 1e-3
+    away = x.copy()
+    away[-6] += 0.002 / 0.1  # the wrist 2 mm off (its translation is in decimetres)
+    assert dead_zone.penalty(away[None])[0] > 1.0
+    walked, _, _ = centred.minimise(x)
+    q, wrist = centred.decode(walked[None])
+    assert not planner._evaluate(model, BALL, "FIVE_FINGER", q, wrist, 0.5)[0].valid
+    back, f, _ = dead_zone.minimise(walked)
+    q, wrist = dead_zone.decode(back[None])
+    cand = planner._evaluate(model, BALL, "FIVE_FINGER", q, wrist, 0.5)[0]
+    assert f < 1e-3 and cand.valid, cand.failures
+
