@@ -695,22 +695,47 @@ def _settle_finger(model, surface, q, wrist, finger, span=math.radians(8), steps
     col = DOF_INDEX[f"{finger}_mcp"]
     lo_lim, hi_lim = model.limits[col]
     seg = f"{finger}_distal"
+    length, radius = segment_length(model, seg), segment_radius(model, seg)
 
     def gap(mcp, measure):
-        trial = q.copy()
-        trial[:, col] = mcp
-        heads, tails = _finger_world_segments(model, finger, trial, wrist)
-        t = np.linspace(0, 1, SAMPLES_PER_SEGMENT)
-        pts = heads[:, 2, None] + (tails - heads)[:, 2, None] * t[:, None]
-        return measure.sdf(pts).min(axis=-1) - segment_radius(model, seg)
+        """Distal skin gaps (N, P) at MCP flexions mcp (N, P), all in one query."""
+        trial = np.repeat(q[:, None], mcp.shape[1], axis=1)
+        trial[..., col] = mcp
+        w = wrist[:, None] @ digit_frames(model, finger, trial)[seg]
+        heads = w[..., :3, 3]
+        tails = heads + length * w[..., :3, 0]
+        pts = heads[..., None, :] + (tails - heads)[..., None, :] * _AXIS_T[:, None]
+        return measure.sdf(pts).min(axis=-1) - radius
 
     def bisect(measure, lo, hi, steps):
-        g_lo, g_hi = gap(lo, measure), gap(hi, measure)
-        bracketed = (g_lo >= 0) & (g_hi <= 0)
-        for _ in range(steps):
-            mid = (lo + hi) / 2
-            g = gap(mid, measure)
-            lo, hi = np.where(g >= 0, mid, lo), np.where(g >= 0, hi, mid)
+        # The midpoints that the next few bisection steps can visit (a binary tree of
+        # brackets, computed as the steps would) are measured together, then the steps are
+        # replayed on them: a few queries instead of one per step. An exact mesh answers
+        # per point, so it is bisected one step at a time.
+        per_query = 1 if getattr(measure, "kind", None) == "MESH" else 5
+        rows = np.arange(len(q))
+        bracketed = None
+        while steps > 0:
+            k = min(per_query, steps)
+            node_lo, node_hi = [lo], [hi]
+            for i in range(2 ** k - 1):
+                mid = (node_lo[i] + node_hi[i]) / 2
+                node_lo += [node_lo[i], mid]
+                node_hi += [mid, node_hi[i]]
+            mids = np.stack([(a + b) / 2 for a, b in zip(node_lo[:2 ** k - 1], node_hi[:2 ** k - 1])], axis=1)
+            if bracketed is None:
+                g = gap(np.column_stack([lo, hi, mids]), measure)
+                bracketed = (g[:, 0] >= 0) & (g[:, 1] <= 0)
+                g = g[:, 2:]
+            else:
+                g = gap(mids, measure)
+            node = np.zeros(len(q), int)
+            for _ in range(k):
+                up = g[rows, node] >= 0
+                lo = np.where(up, mids[rows, node], lo)
+                hi = np.where(up, hi, mids[rows, node])
+                node = 2 * node + np.where(up, 2, 1)
+            steps -= k
         q[bracketed, col] = ((lo + hi) / 2)[bracketed]
 
     bisect(surface, np.clip(q[:, col] - span, lo_lim, hi_lim), np.clip(q[:, col] + span, lo_lim, hi_lim), steps)
@@ -756,12 +781,6 @@ def _closing_cost(model, surface, q, wrist, finger, flexions, previous=None):
     d = surface.sdf(pts)
     gap = d.min(axis=-1) - radii                                                    # (N, G, 3)
     clear = (gap[..., :2] > CLEARANCE).all(axis=-1)
-    # The validator's pad test: the surface lies within PAD_CONE of the palmar direction,
-    # seen from the distal axis point nearest to it.
-    k = np.argmin(d[:, :, 2], axis=-1)
-    nearest = np.take_along_axis(pts[:, :, 2], k[..., None, None], axis=2)[:, :, 0]
-    toward = normalize(surface.closest(nearest)[0] - nearest)
-    facing = np.einsum("ngi,ngi->ng", toward, world[2][..., :3, 1]) >= math.cos(PAD_CONE)
     if previous is not None:
         for first, second, lo, hi in model.mcp_difference:
             if (first, second) == (previous, finger):
@@ -769,14 +788,41 @@ def _closing_cost(model, surface, q, wrist, finger, flexions, previous=None):
                 clear &= (diff > lo) & (diff < hi)
         ph, pt = _finger_world_segments(model, previous, q, wrist)                  # (N, 3, 3)
         r_prev = np.array([segment_radius(model, f"{previous}_{p}") for p in parts])
-        mine_h = np.stack([w[..., :3, 3] for w in world], -2)                       # (N, G, 3, 3)
-        mine_t = mine_h + lengths[:, None] * np.stack([w[..., :3, 0] for w in world], -2)
-        dist = segment_distance(mine_h[:, :, :, None], mine_t[:, :, :, None], ph[:, None, None], pt[:, None, None])
-        overlap = (radii[:, None] + r_prev[None] - dist).max(axis=(-1, -2))
-        clear &= overlap <= OVERLAP_TOL
-    cost = np.where(facing & clear, np.abs(gap[..., 2]), np.inf)
-    best = np.argmin(cost, axis=1)
-    return flexions[np.arange(n), best], cost[np.arange(n), best]
+    cost = np.where(clear, np.abs(gap[..., 2]), np.inf)
+
+    def acceptable(r, i):
+        """The costlier tests for the poses i (R, K) of candidates r (R,)."""
+        # The validator's pad test: the surface lies within PAD_CONE of the palmar
+        # direction, seen from the distal axis point nearest to it.
+        rr = r[:, None]
+        k = np.argmin(d[rr, i, 2], axis=-1)
+        nearest = np.take_along_axis(pts[rr, i, 2], k[..., None, None], axis=2)[:, :, 0]
+        toward = normalize(surface.closest(nearest)[0] - nearest)
+        ok = np.einsum("ngi,ngi->ng", toward, world[2][rr, i, :3, 1]) >= math.cos(PAD_CONE)
+        if previous is not None:
+            mine_h = np.stack([w[rr, i, :3, 3] for w in world], -2)                # (R, K, 3, 3)
+            mine_t = mine_h + lengths[:, None] * np.stack([w[rr, i, :3, 0] for w in world], -2)
+            dist = segment_distance(mine_h[:, :, :, None], mine_t[:, :, :, None], ph[r][:, None, None],
+                                    pt[r][:, None, None])
+            ok &= (radii[:, None] + r_prev[None] - dist).max(axis=(-1, -2)) <= OVERLAP_TOL
+        return ok
+
+    # The best pose is the first acceptable one in order of cost (ties by index, as argmin):
+    # the costlier tests run on the cheapest poses first, widening only where none passes.
+    order = np.argsort(cost, axis=1, kind="stable")
+    best, found = np.zeros(n, int), np.zeros(n, bool)
+    start, chunk = 0, 8
+    while start < g:
+        rows = np.flatnonzero(~found & np.isfinite(cost[np.arange(n), order[:, start]]))
+        if not len(rows):
+            break
+        idx = order[rows, start:start + chunk]
+        ok = np.isfinite(cost[rows[:, None], idx]) & acceptable(rows, idx)
+        hit = ok.any(axis=1)
+        best[rows[hit]] = idx[hit, np.argmax(ok[hit], axis=1)]
+        found[rows[hit]] = True
+        start, chunk = start + chunk, 4 * chunk
+    return flexions[np.arange(n), best], np.where(found, cost[np.arange(n), best], np.inf)
 
 
 IDLE_POSTURES = ((0.0, 0.0), (20.0, 25.0), (45.0, 60.0), (75.0, 95.0))
@@ -792,27 +838,27 @@ def _place_idle_fingers(model, surface, grasp, q, wrist):
         neighbour = FINGERS[FINGERS.index(finger) - 1]
         cols, ncols = _finger_cols(finger), _finger_cols(neighbour)
         postures = [q[:, ncols[1:3]]] + [np.radians(np.broadcast_to(p, (len(q), 2))) for p in IDLE_POSTURES]
-        placed = np.zeros(len(q), bool)
         nh, nt = _finger_world_segments(model, neighbour, q, wrist)
         n_r = np.array([segment_radius(model, f"{neighbour}_{p}") for p in ("proximal", "middle", "distal")])
         radii = np.array([segment_radius(model, f"{finger}_{p}") for p in ("proximal", "middle", "distal")])
         window = [(lo, hi) for a, b, lo, hi in model.mcp_difference if (a, b) == (neighbour, finger)][0]
-        for posture in postures:
-            trial = q.copy()
-            trial[:, cols[0]] = q[:, ncols[0]]
-            trial[:, cols[1]], trial[:, cols[2]] = posture[:, 0], posture[:, 1]
-            trial = model.couple_dip(model.clamp(trial))
-            heads, tails = _finger_world_segments(model, finger, trial, wrist)
-            s = np.linspace(0, 1, 7)
-            pts = heads[..., None, :] + (tails - heads)[..., None, :] * s[:, None]
-            clear = (surface.sdf(pts).min(axis=-1) - radii).min(axis=-1) > CLEARANCE
-            dist = segment_distance(heads[:, :, None], tails[:, :, None], nh[:, None], nt[:, None])
-            clear &= (radii[:, None] + n_r[None] - dist).max(axis=(-1, -2)) <= OVERLAP_TOL
-            diff = q[:, ncols[1]] - trial[:, cols[1]]
-            clear &= (diff > window[0]) & (diff < window[1])
-            take = clear & ~placed
-            q[take] = trial[take]
-            placed |= take
+        # Every posture (P) of every candidate at once; each candidate takes its first clear one.
+        trial = np.repeat(q[None], len(postures), axis=0)                         # (P, N, n_dof)
+        trial[..., cols[0]] = q[:, ncols[0]]
+        posture = np.stack(postures)
+        trial[..., cols[1]], trial[..., cols[2]] = posture[..., 0], posture[..., 1]
+        trial = model.couple_dip(model.clamp(trial))
+        heads, tails = _finger_world_segments(model, finger, trial, wrist)          # (P, N, 3, 3)
+        s = np.linspace(0, 1, 7)
+        pts = heads[..., None, :] + (tails - heads)[..., None, :] * s[:, None]
+        clear = (surface.sdf(pts).min(axis=-1) - radii).min(axis=-1) > CLEARANCE     # (P, N)
+        dist = segment_distance(heads[..., :, None, :], tails[..., :, None, :], nh[:, None], nt[:, None])
+        clear &= (radii[:, None] + n_r[None] - dist).max(axis=(-1, -2)) <= OVERLAP_TOL
+        diff = q[:, ncols[1]] - trial[..., cols[1]]
+        clear &= (diff > window[0]) & (diff < window[1])
+        first = np.argmax(clear, axis=0)
+        placed = clear.any(axis=0)
+        q[placed] = trial[first[placed], np.flatnonzero(placed)]
         # Where nothing fits, the finger follows its neighbour and validation says why.
         rest = ~placed
         trial = q.copy()
