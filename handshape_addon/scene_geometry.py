@@ -236,12 +236,16 @@ class BVHSurface(Surface):
         to_next, to_prev = corners[:, [1, 2, 0]] - corners, corners[:, [2, 0, 1]] - corners
         angle = np.arctan2(np.broadcast_to(area2[:, None], (len(f), 3)), np.einsum("fki,fki->fk", to_next, to_prev))
         del to_next, to_prev
+        yield 0.5, "building the mesh's search tree"
         vsum = np.column_stack([np.bincount(f.ravel(), (angle * face[:, None, i]).ravel(), n_vertices)
                                 for i in range(3)])
         feats[:, 4:] = vsum[f]
         del vsum
         yield 0.55, "building the mesh's search tree"
-        feats[:, 1:] /= np.maximum(np.linalg.norm(feats[:, 1:], axis=-1, keepdims=True), 1e-300)
+        for start in range(0, len(f), 200_000):
+            part = feats[start:start + 200_000, 1:]
+            part /= np.maximum(np.sqrt(np.einsum("fki,fki->fk", part, part))[..., None], 1e-300)
+            yield 0.55 + 0.1 * start / len(f), "building the mesh's search tree"
         return feats
 
     def _nearest(self, points):
