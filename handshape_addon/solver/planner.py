@@ -440,27 +440,34 @@ def _screen(model, surface, grasp, pairs):
     t = np.array([0.0, 0.5, 1.0])
     pts = heads[:, looked, None] + (tails - heads)[:, looked, None] * t[:, None]   # (N, S', 3, 3)
     pts = pts.reshape(len(q), -1, 3)
-    n_c, r_c = np.nonzero(wrist_out)
-    # einsum, not a batched matrix product: the same rounding whatever the batch.
-    world = np.einsum("cij,ckj->cki", rot[n_c, r_c], pts[n_c]) + trans[n_c, r_c][:, None]   # (C, S' * 3, 3)
-    gap = surface.sdf(world).reshape(len(n_c), -1, len(t)).min(axis=-1) - radii[looked]
-    clearance = np.full(wrist_out.shape, -np.inf)                             # (N, R)
-    clearance[n_c, r_c] = gap.min(axis=-1)
-    keep = clearance > -1.5e-3
-    if not keep.any():
-        return None
-    n_i, r_i = np.nonzero(keep)
     # Best pairs first (they were sorted by u), then the most clearance; a few rolls per pair.
-    order = np.lexsort((-clearance[n_i, r_i], m_idx[n_i]))
-    chosen, per_pair = [], Counter()
-    for o in order:
-        pair = m_idx[n_i[o]]
-        if per_pair[pair] < 4:
-            chosen.append(o)
-            per_pair[pair] += 1
-        if len(chosen) == REFINE:
+    # The pairs are measured a few at a time, in that order, until enough poses are chosen.
+    chosen_n, chosen_r, per_pair = [], [], Counter()
+    pair_ids = np.unique(m_idx)
+    step = -(-REFINE // 4)
+    for start in range(0, len(pair_ids), step):
+        rows = np.flatnonzero(np.isin(m_idx, pair_ids[start:start + step]))
+        n_c, r_c = np.nonzero(wrist_out[rows])
+        n_c = rows[n_c]
+        # einsum, not a batched matrix product: the same rounding whatever the batch.
+        world = np.einsum("cij,ckj->cki", rot[n_c, r_c], pts[n_c]) + trans[n_c, r_c][:, None]   # (C, S' * 3, 3)
+        gap = surface.sdf(world).reshape(len(n_c), -1, len(t)).min(axis=-1) - radii[looked]
+        clearance = gap.min(axis=-1)
+        keep = clearance > -1.5e-3
+        n_k, r_k, c_k = n_c[keep], r_c[keep], clearance[keep]
+        for o in np.lexsort((-c_k, m_idx[n_k])):
+            pair = m_idx[n_k[o]]
+            if per_pair[pair] < 4:
+                chosen_n.append(n_k[o])
+                chosen_r.append(r_k[o])
+                per_pair[pair] += 1
+            if len(chosen_n) == REFINE:
+                break
+        if len(chosen_n) == REFINE:
             break
-    n_sel, r_sel = n_i[chosen], r_i[chosen]
+    if not chosen_n:
+        return None
+    n_sel, r_sel = np.array(chosen_n), np.array(chosen_r)
     pair_sel = m_idx[n_sel]
     return {"q": q[n_sel].copy(), "wrist": wrist[n_sel, r_sel], "thumb": pairs["thumb"][pair_sel],
             "thumb_normal": pairs["thumb_normal"][pair_sel], "other": pairs["other"][pair_sel],
