@@ -58,14 +58,16 @@ LINE_CONTACT = 0.3e-3
 
 # Per grasp, abductions (degrees) of the grasping fingers in the opposition library: spread
 # for large objects, converging for small ones. Five fingers also fan out as far as they go
-# (index, ring and little at their limits, the middle straight) to curl around a ball from
-# all sides, the circular precision grasp: how five pads fit around a ball as small as 2 cm.
+# (index, ring and little at their limits, the middle straight) to curl around a small ball
+# from all sides, the circular precision grasp: how five pads fit around one of 2 cm. A
+# variant's "widest" (fraction of the hand length) is the widest opposition it is tried at:
+# beyond it the fanned templates would only crowd out the spread ones.
 TEMPLATE_ABDUCTION = {
     "PINCH": ({"index": 0.0}, {"index": 6.0}),
     "TRIPOD": ({"index": -3.0, "middle": 0.0}, {"index": 5.0, "middle": -3.0}),
     "FIVE_FINGER": ({"index": -8.0, "middle": 0.0, "ring": 6.0, "little": 14.0},
                     {"index": 4.0, "middle": 1.0, "ring": -2.0, "little": -4.0},
-                    {"index": -20.0, "middle": 0.0, "ring": 20.0, "little": 40.0}),
+                    {"index": -20.0, "middle": 0.0, "ring": 20.0, "little": 40.0, "widest": 0.3}),
     "LATERAL": ({"index": 0.0},),
 }
 _MIRROR = np.array([1.0, 1.0, -1.0])
@@ -360,7 +362,8 @@ def opposition_library(model: HandModel, grasp: str):
     q[:, [DOF_INDEX[f"thumb_{d}"] for d in ("tr", "tm", "mcp", "tw", "ip")]] = angles
     direction = take(dirs[:, None].repeat(len(widths), 1))[fi, wi]
     lib = {"q": q, "thumb_contact": take(contact)[fi, wi], "vf": vf[fi], "axis": -direction,
-           "width": widths[wi], "error": err[fi, wi], "variant": variant[fi]}
+           "width": widths[wi], "error": err[fi, wi], "variant": variant[fi],
+           "widest": model.hand_length * np.array([a.get("widest", np.inf) for a in TEMPLATE_ABDUCTION[grasp]])}
     _LIBRARY_CACHE[key] = lib
     return lib
 
@@ -373,10 +376,11 @@ def _templates(model, grasp, widths, per_variant=5):
     variants = np.unique(lib["variant"])
     share = per_variant
     picks, oks = [], []
-    # Every abduction variant gets its share, so spread fingers (large objects) and
-    # converging ones (small objects) are both tried.
+    # Every abduction variant gets its share (up to its widest), so spread fingers (large
+    # objects), converging and fanned ones (small objects) are all tried.
     for v in variants:
-        score = np.where(close & (lib["variant"] == v)[None], lib["error"][None], np.inf)
+        usable = close & (lib["variant"] == v)[None] & (widths <= lib["widest"][v])[:, None]
+        score = np.where(usable, lib["error"][None], np.inf)
         pick = np.argsort(score, axis=1)[:, :share]
         picks.append(pick)
         oks.append(np.isfinite(np.take_along_axis(score, pick, axis=1)))
