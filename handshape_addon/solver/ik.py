@@ -33,6 +33,16 @@ def _wrap(a):
     return (a + np.pi) % (2 * np.pi) - np.pi
 
 
+def _atan2(y, x):
+    """np.arctan2 on contiguous arrays (strided views copied). On a strided view (a
+    coordinate of (..., 3) points) numpy 1.26's SIMD dispatch may take an output buffer
+    that happens to lie just past the input for an overlap and fall back to libm, which
+    rounds differently in the last bit: the result would depend on where the allocator
+    put the output, so one plan could differ from the next with the same seed."""
+    y, x = np.asarray(y), np.asarray(x)
+    return np.arctan2(y if y.flags.c_contiguous else y.copy(), x if x.flags.c_contiguous else x.copy())
+
+
 def _in(a, limits):
     return (a >= limits[0] - LIMIT_TOL) & (a <= limits[1] + LIMIT_TOL)
 
@@ -57,7 +67,7 @@ def finger_ik(model: HandModel, finger: str, targets, s, segment="distal"):
     d = np.asarray(targets, float) - f.mcp
     # A point curled behind the MCP lies in the finger plane at negative in-plane x: the
     # plane's angle is then the other branch of the arctangent.
-    abd = np.arctan2(-d[..., 2], d[..., 0])
+    abd = _atan2(-d[..., 2], d[..., 0])
     u = np.hypot(d[..., 0], d[..., 2])
     flip = ~_in(abd, lim["abd"]) & _in(_wrap(abd + np.pi), lim["abd"])
     abd = np.where(flip, _wrap(abd + np.pi), abd)
@@ -107,7 +117,7 @@ def finger_ik(model: HandModel, finger: str, targets, s, segment="distal"):
         step = (f - phi_target) / np.maximum(slope, 1e-12)
         pip = np.clip(pip - np.where(reachable, step, 0.0), lim["pip"][0], lim["pip"][1])
     qx, qy = point(pip)
-    mcp = _wrap(np.arctan2(v, u) - np.arctan2(qy, qx))
+    mcp = _wrap(_atan2(v, u) - _atan2(qy, qx))
     dip = k * pip
     angles = np.stack([abd, mcp, pip, dip], axis=-1)
     lo = np.array([lim[n][0] for n in ("abd", "mcp", "pip", "dip")])
@@ -120,7 +130,7 @@ def thumb_plane(model: HandModel, points):
     """(tr, in-plane coordinates (..., 2)) of points in H: the plane through the TR axis."""
     t = model.thumb
     a = (np.asarray(points, float) - t.cmc) @ t.base_rotation  # base-frame coordinates
-    tr = np.arctan2(a[..., 1], a[..., 2])
+    tr = _atan2(a[..., 1], a[..., 2])
     limits = model.limits[DOF_INDEX["thumb_tr"]]
     flip = ~_in(tr, limits) & _in(_wrap(tr + np.pi), limits)
     tr = np.where(flip, _wrap(tr + np.pi), tr)
@@ -145,13 +155,13 @@ def thumb_ik(model: HandModel, targets, pad_normals, s, tilt=0.0):
     n_base = np.asarray(pad_normals, float) @ t.base_rotation
     roll_dir_y, roll_dir_z = np.sin(tr), np.cos(tr)
     n_plane = np.stack([n_base[..., 1] * roll_dir_y + n_base[..., 2] * roll_dir_z, n_base[..., 0]], axis=-1)
-    distal_angle = np.arctan2(n_plane[..., 1], n_plane[..., 0]) - np.pi / 2 + tilt
+    distal_angle = _atan2(n_plane[..., 1], n_plane[..., 0]) - np.pi / 2 + tilt
     joint = p - s * L3 * np.stack([np.cos(distal_angle), np.sin(distal_angle)], axis=-1)
     r2 = np.einsum("...i,...i", joint, joint)
     c2 = (r2 - L1 ** 2 - L2 ** 2) / (2 * L1 * L2)
     reachable = np.abs(c2) <= 1.0 + 1e-9  # a straight thumb (MCP 0) rounds to either side of 1
     mcp = np.arccos(np.clip(c2, -1.0, 1.0))
-    tm = _wrap(np.arctan2(joint[..., 1], joint[..., 0]) - np.arctan2(L2 * np.sin(mcp), L1 + L2 * np.cos(mcp)))
+    tm = _wrap(_atan2(joint[..., 1], joint[..., 0]) - np.arctan2(L2 * np.sin(mcp), L1 + L2 * np.cos(mcp)))
     ip = _wrap(distal_angle - tm - mcp)
     angles = np.stack([tr, tm, mcp, np.zeros_like(tr), ip], axis=-1)
     lim = model.limits[[DOF_INDEX[f"thumb_{d}"] for d in ("tr", "tm", "mcp", "tw", "ip")]]

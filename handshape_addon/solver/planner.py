@@ -587,11 +587,17 @@ def _solve_thumb(model, q, inv, axis_world, out_world, s_values=None, surface=No
     desired = _to_right(model, np.einsum("nij,nj->ni", inv[:, :3, :3], -out_world))
     n = len(q)
     # Options fraction-major; with `s_values` each candidate at its own fraction, so that
-    # its options are the tilts alone. One IK call per option on (N, 3) targets.
-    fractions = PAD_S if s_values is None else (np.asarray(s_values, float)[:, None],)
-    solved = [thumb_ik(model, target, desired, s, tilt) for s in fractions for tilt in THUMB_TILTS]
-    angles = np.stack([a for a, _, _, _ in solved])                            # (O, N, 5)
-    errors = np.stack([np.where(reach & within, err, np.inf) for _, reach, within, err in solved])   # (O, N)
+    # its options are the tilts alone. All options in one IK call on (O * N, 3) rows.
+    if s_values is None:
+        s_opt = np.repeat(np.asarray(PAD_S, float), len(THUMB_TILTS) * n)
+    else:
+        s_opt = np.tile(np.asarray(s_values, float), len(THUMB_TILTS))
+    n_opt = len(s_opt) // n
+    tilt_opt = np.tile(np.repeat(THUMB_TILTS, n), n_opt // len(THUMB_TILTS))
+    angles, reach, within, err = thumb_ik(model, np.tile(target, (n_opt, 1)), np.tile(desired, (n_opt, 1)),
+                                          s_opt[:, None], tilt_opt)
+    angles = angles.reshape(n_opt, n, 5)                                       # (O, N, 5)
+    errors = np.where(reach & within, err, np.inf).reshape(n_opt, n)          # (O, N)
     if surface is not None:
         # One kinematics and one distance query for every usable option of every candidate.
         o_i, n_i = np.nonzero(np.isfinite(errors))
