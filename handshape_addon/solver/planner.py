@@ -241,11 +241,12 @@ def _opposition_pairs(surface, rng, w_min, w_max, samples=96):
     chosen = []
     # Half the pairs by centrality, half in sampling order (spread over the surface), so
     # grasps near edges and ends are tried when central chords are blocked.
+    apart = (np.linalg.norm(points[:, None] - points[None], axis=-1) > 0.15 * surface.torque_scale).tolist()
     for order, quota in ((np.argsort(score), PAIRS // 2), (np.arange(len(score)), PAIRS)):
-        for i in order:
+        for i in order.tolist():
             if len(chosen) >= quota:
                 break
-            if all(np.linalg.norm(points[i] - points[j]) > 0.15 * surface.torque_scale for j in chosen):
+            if all(apart[i][j] for j in chosen):
                 chosen.append(i)
     c = np.array(chosen)
     # The object's long axis (principal direction of its surface samples).
@@ -791,13 +792,19 @@ def _closing_cost(model, surface, q, wrist, finger, flexions, previous=None):
     parts = ("proximal", "middle", "distal")
     radii = np.array([segment_radius(model, f"{finger}_{p}") for p in parts])
     lengths = np.array([segment_length(model, f"{finger}_{p}") for p in parts])
-    world = [wrist[:, None] @ frames[f"{finger}_{p}"] for p in parts]              # (N, G, 4, 4) each
     t = np.linspace(0, 1, 4)
-    pts = np.stack([w[..., None, :3, 3] + (lengths[i] * t)[:, None] * w[..., None, :3, 0]
-                    for i, w in enumerate(world)], axis=2)                          # (N, G, 3, 4, 3)
-    d = surface.sdf(pts)
-    gap = d.min(axis=-1) - radii                                                    # (N, G, 3)
-    clear = (gap[..., :2] > CLEARANCE).all(axis=-1)
+
+    def phalanx(i, r=None, k=None):
+        """World frames (..., 4, 4) and axis points (..., 4, 3) of phalanx i: for every pose,
+        or for the poses k (R, K) of candidates r (R,)."""
+        f = frames[f"{finger}_{parts[i]}"]
+        w = wrist[:, None] @ f if r is None else wrist[r][:, None] @ f[r[:, None], k]
+        return w, w[..., None, :3, 3] + (lengths[i] * t)[:, None] * w[..., None, :3, 0]
+
+    # The cost needs the distal phalanx alone; the others are tested on the cheapest poses.
+    distal, distal_pts = phalanx(2)                                                 # (N, G, 4, 4), (N, G, 4, 3)
+    d = surface.sdf(distal_pts)
+    clear = np.ones((n, g), bool)
     if previous is not None:
         for first, second, lo, hi in model.mcp_difference:
             if (first, second) == (previous, finger):
@@ -805,20 +812,25 @@ def _closing_cost(model, surface, q, wrist, finger, flexions, previous=None):
                 clear &= (diff > lo) & (diff < hi)
         ph, pt = _finger_world_segments(model, previous, q, wrist)                  # (N, 3, 3)
         r_prev = np.array([segment_radius(model, f"{previous}_{p}") for p in parts])
-    cost = np.where(clear, np.abs(gap[..., 2]), np.inf)
+    cost = np.where(clear, np.abs(d.min(axis=-1) - radii[2]), np.inf)
 
     def acceptable(r, i):
         """The costlier tests for the poses i (R, K) of candidates r (R,)."""
+        rr = r[:, None]
+        world = [phalanx(j, r, i) for j in (0, 1)]
+        ok = np.ones(i.shape, bool)
+        for j, (_, p_pts) in enumerate(world):
+            ok &= surface.sdf(p_pts).min(axis=-1) - radii[j] > CLEARANCE
+        world = [w for w, _ in world] + [distal[rr, i]]
         # The validator's pad test: the surface lies within PAD_CONE of the palmar
         # direction, seen from the distal axis point nearest to it.
-        rr = r[:, None]
-        k = np.argmin(d[rr, i, 2], axis=-1)
-        nearest = np.take_along_axis(pts[rr, i, 2], k[..., None, None], axis=2)[:, :, 0]
+        k = np.argmin(d[rr, i], axis=-1)
+        nearest = np.take_along_axis(distal_pts[rr, i], k[..., None, None], axis=2)[:, :, 0]
         toward = normalize(surface.closest(nearest)[0] - nearest)
-        ok = np.einsum("ngi,ngi->ng", toward, world[2][rr, i, :3, 1]) >= math.cos(PAD_CONE)
+        ok &= np.einsum("ngi,ngi->ng", toward, world[2][..., :3, 1]) >= math.cos(PAD_CONE)
         if previous is not None:
-            mine_h = np.stack([w[rr, i, :3, 3] for w in world], -2)                # (R, K, 3, 3)
-            mine_t = mine_h + lengths[:, None] * np.stack([w[rr, i, :3, 0] for w in world], -2)
+            mine_h = np.stack([w[..., :3, 3] for w in world], -2)                  # (R, K, 3, 3)
+            mine_t = mine_h + lengths[:, None] * np.stack([w[..., :3, 0] for w in world], -2)
             dist = segment_distance(mine_h[:, :, :, None], mine_t[:, :, :, None], ph[r][:, None, None],
                                     pt[r][:, None, None])
             ok &= (radii[:, None] + r_prev[None] - dist).max(axis=(-1, -2)) <= OVERLAP_TOL
