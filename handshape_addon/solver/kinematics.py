@@ -161,7 +161,12 @@ def forward_kinematics(model: HandModel, angles) -> HandPose:
 
 def capsules(model: HandModel, angles):
     """Skin capsules (heads (..., S, 3), tails (..., S, 3), radii (S,)) in SEGMENTS order."""
-    pose = forward_kinematics(model, angles)
+    return pose_capsules(forward_kinematics(model, angles))
+
+
+def pose_capsules(pose: HandPose):
+    """`capsules` of a pose already computed: (heads, tails, radii) in SEGMENTS order."""
+    model = pose.model
     heads = np.stack([pose.head(s) for s in SEGMENTS], axis=-2)
     tails = np.stack([pose.tail(s) for s in SEGMENTS], axis=-2)
     radii = np.array([segment_radius(model, s) for s in SEGMENTS])

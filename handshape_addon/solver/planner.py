@@ -26,7 +26,8 @@ import numpy as np
 from . import quality
 from .geometry_ops import axis_angle, normalize, rotation_between, segment_distance, transform_points
 from .ik import finger_ik, thumb_ik
-from .kinematics import SEGMENTS, capsules, digit_frames, forward_kinematics, segment_length, segment_radius
+from .kinematics import (SEGMENTS, HandPose, capsules, digit_frames, forward_kinematics, pose_capsules,
+                         segment_length, segment_radius)
 from .model import DOF_INDEX, DOF_NAMES, FINGERS, HandModel
 from .progress import run, scaled
 from .surface import proxy_for
@@ -961,10 +962,10 @@ def _evaluate(model, surface, grasp, q, wrist, mu, scored=5, search_surface=None
     checked on the search surface (many poses), best u first, until `scored` are clear."""
     digits = GRASPS[grasp]
     n = len(q)
-    heads, tails, radii = capsules(model, q)
+    pose = forward_kinematics(model, q)
+    heads, tails, radii = pose_capsules(pose)
     heads_w, tails_w = transform_points(wrist[:, None], heads), transform_points(wrist[:, None], tails)
     gaps, nearest = segment_gaps(surface, heads_w, tails_w, radii)
-    pose = forward_kinematics(model, q)
     contact_idx = [_SEG_INDEX[contact_segment(grasp, d)] for d in digits]
     points, normals = surface.closest(nearest[:, contact_idx])                  # (N, D, 3)
     contact_gap = gaps[:, contact_idx]
@@ -1018,7 +1019,8 @@ def _evaluate(model, surface, grasp, q, wrist, mu, scored=5, search_surface=None
     clear = []
     for start in range(0, len(order), scored):
         batch = np.array(order[start:start + scored])
-        q_open, approach, standoff, ok = _approach(model, search_surface or surface, grasp, q[batch], wrist[batch])
+        q_open, approach, standoff, ok = _approach(model, search_surface or surface, grasp, q[batch], wrist[batch],
+                                                   {s: f[batch] for s, f in pose.frames.items()})
         for j, k in enumerate(batch):
             c = results[k]
             c.open_angles, c.approach, c.standoff = q_open[j], approach[j], float(standoff)
@@ -1082,22 +1084,23 @@ def open_pose(model, grasp, q, fraction):
     return model.couple_dip(model.clamp(out))
 
 
-def _approach(model, surface, grasp, q, wrist):
+def _approach(model, surface, grasp, q, wrist, closed_frames=None):
     """Peak-aperture preshape and a straight final approach that keeps the open hand out of the object.
 
+    `closed_frames`: the frames of forward_kinematics(model, q), when the caller has them.
     Returns (open angles (N, n_dof), approach directions (N, 3), stand-off distance, ok (N,)).
     """
     n = len(q)
     standoff = 0.6 * surface.torque_scale + 0.03
     digits = GRASPS[grasp]
     opened = np.stack([open_pose(model, grasp, q, f) for f in OPEN_FRACTIONS], axis=1)   # (N, F, n_dof)
-    heads, tails, radii = capsules(model, opened)
     pose = forward_kinematics(model, opened)
+    heads, tails, radii = pose_capsules(pose)
     # Aperture: thumb pad to the virtual finger, compared with the pair width along the axis.
     thumb_axis, _ = _contact_frames(model, grasp, pose, "thumb", 0.65)
     vf_axis = np.mean([_contact_frames(model, grasp, pose, f, 0.65)[0] for f in digits[1:]], axis=0)
     aperture = np.linalg.norm(thumb_axis - vf_axis, axis=-1)
-    closed_pose = forward_kinematics(model, q)
+    closed_pose = forward_kinematics(model, q) if closed_frames is None else HandPose(model, closed_frames)
     closed = np.linalg.norm(_contact_frames(model, grasp, closed_pose, "thumb", 0.65)[0]
                             - np.mean([_contact_frames(model, grasp, closed_pose, f, 0.65)[0] for f in digits[1:]],
                                       axis=0), axis=-1)
@@ -1112,16 +1115,21 @@ def _approach(model, surface, grasp, q, wrist):
     best_dir = np.zeros((n, 3))
     best_open = q.copy()
     for dh in directions_h:
-        dw = np.einsum("nij,j->ni", wrist[:, :3, :3], dh)                                 # (N, 3)
-        offsets = -dw[:, None, :] * (steps * standoff)[None, :, None]                     # (N, T, 3)
-        pts = local[:, :, None] + offsets[:, None, :, None, None, :]                      # (N, F, T, S, 4, 3)
+        # Only the candidates still without a path, and with an opening wide enough.
+        todo = np.flatnonzero(~ok & wide.any(axis=1))
+        if not len(todo):
+            break
+        dw = np.einsum("nij,j->ni", wrist[:, :3, :3], dh)[todo]                           # (M, 3)
+        offsets = -dw[:, None, :] * (steps * standoff)[None, :, None]                     # (M, T, 3)
+        pts = local[todo][:, :, None] + offsets[:, None, :, None, None, :]                # (M, F, T, S, 4, 3)
         clear = (surface.sdf(pts).min(axis=-1) - radii[None, None, None]).min(axis=(-1, -2)) > -PENETRATION_TOL
-        good = clear & wide                                                               # (N, F)
+        good = clear & wide[todo]                                                         # (M, F)
         for fi in range(len(OPEN_FRACTIONS)):
-            take = good[:, fi] & ~ok
-            best_dir[take] = dw[take]
-            best_open[take] = opened[take, fi]
-            ok |= take
+            take = good[:, fi] & ~ok[todo]
+            rows = todo[take]
+            best_dir[rows] = dw[take]
+            best_open[rows] = opened[rows, fi]
+            ok[rows] = True
     return best_open, best_dir, standoff, ok
 
 
