@@ -657,14 +657,24 @@ def _refine(model, surface, grasp, c, exact):
     for step in range(3):
         # The last pass measures on the exact surface, so contacts are exact, not proxied.
         measure = exact if step == 2 else surface
+        measured = {}  # the finger's contact, measured for the thumb and unchanged by it
         for digit in digits:
-            nearest, s, r = _nearest_on_contact_segment(model, grasp, q, wrist, measure, digit)
-            contact, normal = measure.closest(nearest)
+            if digit != "thumb" and len(digits) > 2:
+                # Several fingers share the far side: each settles by its own flexion, from
+                # where it is (no contact target to measure).
+                _settle_finger(model, surface, q, wrist, digit, exact=exact if step == 2 else None)
+                continue
+            if digit in measured:
+                nearest, s, r, contact, normal = measured.pop(digit)
+            else:
+                nearest, s, r = _nearest_on_contact_segment(model, grasp, q, wrist, measure, digit)
+                contact, normal = measure.closest(nearest)
             if digit == "thumb" and len(digits) == 2:
                 # Oppose the finger where it actually touches: the thumb goes to where the
                 # finger contact's inward normal leaves the object.
-                f_near, _, _ = _nearest_on_contact_segment(model, grasp, q, wrist, measure, digits[1])
+                f_near, f_s, f_r = _nearest_on_contact_segment(model, grasp, q, wrist, measure, digits[1])
                 f_contact, f_normal = measure.closest(f_near)
+                measured[digits[1]] = (f_near, f_s, f_r, f_contact, f_normal)
                 across = measure.exit_point(f_contact, -f_normal)
                 ok = np.isfinite(across).all(axis=1)
                 contact = np.where(ok[:, None], across, contact)
@@ -672,10 +682,8 @@ def _refine(model, surface, grasp, c, exact):
             target = contact + r * normal
             if digit == "thumb":
                 _solve_thumb(model, q, inv, target, normal, s, surface=measure, wrist=wrist)
-            elif len(digits) == 2:
-                _solve_finger(model, grasp, digit, q, inv, target, normal, s, surface=measure, wrist=wrist)
             else:
-                _settle_finger(model, surface, q, wrist, digit, exact=exact if step == 2 else None)
+                _solve_finger(model, grasp, digit, q, inv, target, normal, s, surface=measure, wrist=wrist)
     _place_idle_fingers(model, surface, grasp, q, wrist)
     return q
 
