@@ -455,8 +455,11 @@ def _screen(model, surface, grasp, pairs):
         rows = np.flatnonzero(np.isin(m_idx, pair_ids[start:start + step]))
         n_c, r_c = np.nonzero(wrist_out[rows])
         n_c = rows[n_c]
-        # einsum, not a batched matrix product: the same rounding whatever the batch.
-        world = np.einsum("cij,ckj->cki", rot[n_c, r_c], pts[n_c]) + trans[n_c, r_c][:, None]   # (C, S' * 3, 3)
+        # einsum, not a batched matrix product: the same rounding whatever the batch; one
+        # output coordinate at a time (the same sums, in a faster loop).
+        r_sel, p_sel = rot[n_c, r_c], pts[n_c]
+        world = np.stack([np.einsum("cj,ckj->ck", r_sel[:, i], p_sel) for i in range(3)], -1)
+        world += trans[n_c, r_c][:, None]                                      # (C, S' * 3, 3)
         gap = surface.sdf(world).reshape(len(n_c), -1, len(t)).min(axis=-1) - radii[looked]
         clearance = gap.min(axis=-1)
         keep = clearance > -1.5e-3
