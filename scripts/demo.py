@@ -104,9 +104,14 @@ def render_sheet(scene, pairs, out_path, frame):
         keep = {hand, target} | set(rig.skins(hand).values())
         for o in everything:
             o.hide_render = o not in keep
-        tag = label(scene, text, target.matrix_world.translation + Vector((0.0, -0.05, 0.075)))
+        framed = [target] + list(rig.skins(hand).values())
+        corners = [o.matrix_world @ Vector(c) for o in framed for c in o.bound_box]
+        # Above everything in the row, in front of it, and framed with it: always in the front view.
+        top = Vector((sum(p.x for p in corners) / len(corners), min(p.y for p in corners) - 0.01,
+                      max(p.z for p in corners) + 0.01))
+        tag = label(scene, text, top)
         bpy.context.view_layer.update()
-        rows.append(render_views(scene, [target] + list(rig.skins(hand).values()), str(tmp / f"{out_path.stem}{i}")))
+        rows.append(render_views(scene, framed + [tag], str(tmp / f"{out_path.stem}{i}")))
         bpy.data.objects.remove(tag)
     for o in everything:
         o.hide_render = False
