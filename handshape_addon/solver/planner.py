@@ -968,6 +968,29 @@ def segment_gaps(surface, heads, tails, radii, samples=SAMPLES_PER_SEGMENT):
     return best - radii, best_pt
 
 
+def _validation_gaps(surface, heads, tails, radii, contact_idx):
+    """segment_gaps for validation, (N, S) and (N, S, 3). On a closed mesh (each query a tree
+    search), a segment that stays farther than its radius from the mesh's bounding box is
+    outside the mesh: it gets a lower bound of its gap (> 0) instead of queries, and its
+    nearest point is not used. Validation only asks whether a segment penetrates (and by how
+    much, the least gap), so the result is the same. Contact segments are always measured."""
+    if getattr(surface, "kind", None) != "MESH" or not getattr(surface, "closed", False):
+        return segment_gaps(surface, heads, tails, radii)
+    t = np.linspace(0, 1, SAMPLES_PER_SEGMENT)
+    pts = heads[..., None, :] + (tails - heads)[..., None, :] * t[:, None]         # (N, S, T, 3)
+    lo, hi = (np.asarray(b, float) for b in surface.bounds)
+    to_box = np.linalg.norm(np.maximum(np.maximum(lo - pts, pts - hi), 0.0), axis=-1).min(axis=-1)
+    # Every axis point is within half a sample step of a sample, and the distance is 1-Lipschitz.
+    bound = to_box - 0.5 * np.linalg.norm(tails - heads, axis=-1) * (t[1] - t[0]) - radii
+    measure = bound <= 0.0
+    measure[:, contact_idx] = True
+    gaps = bound.copy()
+    nearest = (heads + tails) / 2
+    k, s_i = np.nonzero(measure)
+    gaps[k, s_i], nearest[k, s_i] = segment_gaps(surface, heads[k, s_i], tails[k, s_i], radii[s_i])
+    return gaps, nearest
+
+
 def _evaluate(model, surface, grasp, q, wrist, mu, scored=5, search_surface=None):
     """Check every candidate against SPEC section 3 on the exact surface. The approach path is
     checked on the search surface (many poses), best u first, until `scored` are clear."""
@@ -976,8 +999,8 @@ def _evaluate(model, surface, grasp, q, wrist, mu, scored=5, search_surface=None
     pose = forward_kinematics(model, q)
     heads, tails, radii = pose_capsules(pose)
     heads_w, tails_w = transform_points(wrist[:, None], heads), transform_points(wrist[:, None], tails)
-    gaps, nearest = segment_gaps(surface, heads_w, tails_w, radii)
     contact_idx = [_SEG_INDEX[contact_segment(grasp, d)] for d in digits]
+    gaps, nearest = _validation_gaps(surface, heads_w, tails_w, radii, contact_idx)
     points, normals = surface.closest(nearest[:, contact_idx])                  # (N, D, 3)
     contact_gap = gaps[:, contact_idx]
     pad_out = np.stack([_contact_frames(model, grasp, pose, d, 0.5)[1] for d in digits], axis=1)
