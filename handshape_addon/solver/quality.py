@@ -161,7 +161,34 @@ def epsilon(points, normals, centre_of_mass, torque_scale, mu=0.5, edges=8) -> f
     rank = int(np.sum(singular > _WRENCH_RANK_RTOL * singular[0]))
     if rank == 6:
         return _signed_depth(wrenches)
+    if rank == 5 and _strictly_antipodal(_points(points), _unit_normals(normals), wrenches[:, :3].reshape(-1, edges, 3)):
+        # The origin is then inside the flat hull (depth > 0), so the answer is 0.0 without it.
+        return 0.0
     return min(0.0, _signed_depth(wrenches @ axes[:rank].T))
+
+
+def _strictly_antipodal(points, normals, forces, tol=1e-9):
+    """Whether the line between two contacts lies strictly inside both polygonal friction
+    cones, `forces` (2, edges, 3) their edges in order around each inward normal.
+
+    Then a force along the line at one contact and its opposite at the other are positive
+    combinations of every edge, and they balance (no torque: both act along the line), so
+    the origin is a positive combination of all the primitive wrenches: inside their hull,
+    not on its boundary. Near a cone's face this says False and the hull decides.
+    """
+    if len(points) != 2:
+        return False
+    with np.errstate(invalid="ignore", divide="ignore"):
+        for i in (0, 1):
+            d = points[1 - i] - points[i]
+            d = d / np.linalg.norm(d)
+            f = forces[i]
+            inward = np.cross(f, np.roll(f, -1, axis=0))       # normals of the cone's faces
+            inward *= np.sign(inward @ normals[i])[:, None]
+            inward /= np.linalg.norm(inward, axis=1, keepdims=True)
+            if not np.all(inward @ d > tol):
+                return False
+    return True
 
 
 def _signed_depth(wrenches):
