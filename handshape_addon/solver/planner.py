@@ -439,13 +439,10 @@ def _screen(model, surface, grasp, pairs):
     wrist[..., :3, :3], wrist[..., :3, 3], wrist[..., 3, 3] = rot, trans, 1.0
 
     q = tpl["q"][m_idx, k_idx]
-    heads, tails, radii = capsules(model, q)                                  # (N, S, 3)
     wrist_out = surface.sdf(trans) > 0                                        # (N, R)
     # Only the segments the screen looks at, and only for wrists outside the object.
     looked = ~_screen_mask(grasp)
     t = np.array([0.0, 0.5, 1.0])
-    pts = heads[:, looked, None] + (tails - heads)[:, looked, None] * t[:, None]   # (N, S', 3, 3)
-    pts = pts.reshape(len(q), -1, 3)
     # Best pairs first (they were sorted by u), then the most clearance; a few rolls per pair.
     # The pairs are measured a few at a time, in that order, until enough poses are chosen.
     chosen_n, chosen_r, per_pair = [], [], Counter()
@@ -453,11 +450,14 @@ def _screen(model, surface, grasp, pairs):
     step = -(-REFINE // 4)
     for start in range(0, len(pair_ids), step):
         rows = np.flatnonzero(np.isin(m_idx, pair_ids[start:start + step]))
-        n_c, r_c = np.nonzero(wrist_out[rows])
-        n_c = rows[n_c]
+        heads, tails, radii = capsules(model, q[rows])                        # (M, S, 3)
+        pts = heads[:, looked, None] + (tails - heads)[:, looked, None] * t[:, None]   # (M, S', 3, 3)
+        pts = pts.reshape(len(rows), -1, 3)
+        local, r_c = np.nonzero(wrist_out[rows])
+        n_c = rows[local]
         # einsum, not a batched matrix product: the same rounding whatever the batch; one
         # output coordinate at a time (the same sums, in a faster loop).
-        r_sel, p_sel = rot[n_c, r_c], pts[n_c]
+        r_sel, p_sel = rot[n_c, r_c], pts[local]
         world = np.stack([np.einsum("cj,ckj->ck", r_sel[:, i], p_sel) for i in range(3)], -1)
         world += trans[n_c, r_c][:, None]                                      # (C, S' * 3, 3)
         gap = surface.sdf(world).reshape(len(n_c), -1, len(t)).min(axis=-1) - radii[looked]
