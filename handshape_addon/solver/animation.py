@@ -8,12 +8,15 @@ would cut through the object, a via pose takes the hand around it.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from .geometry_ops import transform_points
 from .kinematics import capsules
+from .model import DOF_INDEX, DOF_NAMES
+from .wrap import THUMB_PRESHAPE
 
 PATH_CLEARANCE = 2e-3     # SPEC 5: no frame deeper than 2 mm
 SAMPLES_PER_SEGMENT = 12
@@ -130,3 +133,23 @@ def _via(model, surface, rest, standoff_key, frame):
         if segment_clear(model, surface, rest, via, 1e-3) and segment_clear(model, surface, via, standoff_key, 1e-3):
             return via
     return None
+
+
+WRAP_ARRIVAL = 0.3   # the wrap's approach takes this fraction of the frame range, the closing the rest
+
+
+def wrap_keys(model, result, frame_start, frame_end):
+    """The wrap as keys (SPEC 4 and 5): the approach with the thumb preshaped, then one key
+    per closing stop, each joint closing after the one before, as the wrap found them."""
+    q = np.zeros(len(DOF_NAMES))
+    for dof, degrees in THUMB_PRESHAPE.items():
+        q[DOF_INDEX[dof]] = math.radians(degrees)
+    q = model.clamp(q)
+    span = frame_end - frame_start
+    arrive = frame_start + int(round(WRAP_ARRIVAL * span))
+    keys = [Key(frame_start, q.copy(), result.start_wrist), Key(arrive, q.copy(), result.wrist)]
+    closing = span - (arrive - frame_start)
+    for k, (dof, angle, _) in enumerate(result.stops):
+        q[DOF_INDEX[dof]] = angle
+        keys.append(Key(arrive + int(round((k + 1) * closing / len(result.stops))), q.copy(), result.wrist))
+    return keys

@@ -7,12 +7,13 @@ from __future__ import annotations
 
 import itertools
 import math
-import reprlib
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+from .errors import MISSING, ModelError
 
 FINGERS = ("index", "middle", "ring", "little")
 DIGITS = ("thumb",) + FINGERS
@@ -28,24 +29,6 @@ DOF_NAMES = tuple(f"{f}_{d}" for f in FINGERS for d in FINGER_DOFS) + tuple(
     f"thumb_{d}" for d in THUMB_DOFS
 )
 DOF_INDEX = {name: i for i, name in enumerate(DOF_NAMES)}
-
-
-class ModelError(ValueError):
-    """A hand model file that cannot be used, with the file, key and value at fault."""
-
-    def __init__(self, path, key, value, problem):
-        self.path, self.key, self.value, self.problem = str(path), key, value, problem
-        shown = _SHORT_REPR.repr(value)  # bounded work and length for huge values
-        if len(shown) > 60:
-            shown = shown[:57] + "..."
-        where = f"{self.path}: key '{key}'" if key else self.path
-        super().__init__(f"{where}" + (f" = {shown}" if value is not _MISSING else "") + f": {problem}")
-
-
-_MISSING = object()
-_SHORT_REPR = reprlib.Repr()
-_SHORT_REPR.maxlist = _SHORT_REPR.maxdict = 6
-_SHORT_REPR.maxstring = _SHORT_REPR.maxother = 60
 
 
 @dataclass(frozen=True)
@@ -141,13 +124,13 @@ class _Reader:
             if not isinstance(node, dict):
                 raise ModelError(self.path, _dotted(parts[:i]), node, "expected a table")
             if part not in node:
-                raise ModelError(self.path, key, _MISSING, "missing")
+                raise ModelError(self.path, key, MISSING, "missing")
             node = node[part]
             self.read.add(parts[:i + 1])
         return node
 
-    def number(self, key, positive=False, nonnegative=False, at_most=None, node=_MISSING):
-        v = self._get(key) if node is _MISSING else node
+    def number(self, key, positive=False, nonnegative=False, at_most=None, node=MISSING):
+        v = self._get(key) if node is MISSING else node
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             raise ModelError(self.path, key, v, f"expected a number, got {type(v).__name__}")
         v = float(v)
@@ -161,8 +144,8 @@ class _Reader:
             raise ModelError(self.path, key, v, f"expected a number of magnitude at most {at_most:g}")
         return v
 
-    def vector(self, key, n, positive=False, at_most=None, node=_MISSING):
-        v = self._get(key) if node is _MISSING else node
+    def vector(self, key, n, positive=False, at_most=None, node=MISSING):
+        v = self._get(key) if node is MISSING else node
         if not isinstance(v, list) or len(v) != n:
             what = f"a list of {len(v)}" if isinstance(v, list) else type(v).__name__
             raise ModelError(self.path, key, v, f"expected a list of {n} numbers, got {what}")
@@ -178,7 +161,7 @@ class _Reader:
         """Field `name` of the table `entry`, element `index` of the array of tables `key`."""
         parts = tuple(key.split(".")) + (index, name)
         if name not in entry:
-            raise ModelError(self.path, _dotted(parts), _MISSING, "missing")
+            raise ModelError(self.path, _dotted(parts), MISSING, "missing")
         self.read.add(parts)
         return entry[name]
 
@@ -207,19 +190,19 @@ def load_model(path=None, hand_length=None, side="RIGHT") -> HandModel:
         raise ValueError(f"unknown side {side!r}: use one of {', '.join(SIDES)}")
     try:
         if path.is_file() and path.stat().st_size > MAX_FILE_BYTES:
-            raise ModelError(path, None, _MISSING, f"the file is {path.stat().st_size} bytes: a hand model is "
+            raise ModelError(path, None, MISSING, f"the file is {path.stat().st_size} bytes: a hand model is "
                                                    f"a few kB (at most {MAX_FILE_BYTES})")
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
-        raise ModelError(path, None, _MISSING, "hand model file not found") from None
+        raise ModelError(path, None, MISSING, "hand model file not found") from None
     except (OSError, UnicodeDecodeError) as exc:
-        raise ModelError(path, None, _MISSING, f"cannot read the hand model file ({exc})") from None
+        raise ModelError(path, None, MISSING, f"cannot read the hand model file ({exc})") from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ModelError(path, None, _MISSING, f"not valid TOML ({exc})") from None
+        raise ModelError(path, None, MISSING, f"not valid TOML ({exc})") from None
     except RecursionError:
-        raise ModelError(path, None, _MISSING, "not valid TOML (arrays or tables nested too deeply)") from None
+        raise ModelError(path, None, MISSING, "not valid TOML (arrays or tables nested too deeply)") from None
     r = _Reader(path, data)
 
     lo, hi = HAND_LENGTH_RANGE

@@ -28,6 +28,7 @@ from .geometry_ops import axis_angle, normalize, rotation_between, segment_dista
 from .ik import finger_ik, thumb_ik
 from .kinematics import (SEGMENTS, HandPose, capsules, digit_frames, forward_kinematics, pose_capsules,
                          segment_length, segment_radius)
+from .errors import PlanningError
 from .model import DOF_INDEX, DOF_NAMES, FINGERS, HandModel
 from .progress import run, scaled
 from .surface import proxy_for
@@ -117,10 +118,6 @@ class PlanResult:
     @property
     def valid(self):
         return bool(self.candidates) and self.candidates[0].valid
-
-
-class PlanningError(ValueError):
-    """An input the planner refuses, with the reason for the user."""
 
 
 def aperture_limits(model: HandModel, grasp: str):

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .errors import WrapError
 from .geometry_ops import normalize, segment_distance
 from .kinematics import SEGMENTS, capsules, digit_frames, segment_length, segment_radius
 from .model import DOF_INDEX, DOF_NAMES, FINGERS, HandModel
@@ -66,10 +67,6 @@ class WrapResult:
     contact_ratio: float        # touching phalanges / 14
     max_penetration: float      # metres
     warnings: list = field(default_factory=list)
-
-
-class WrapError(ValueError):
-    """A wrap the closing cannot start, with the reason for the user."""
 
 
 def _hand_capsules(model, q, wrist):
