@@ -28,9 +28,10 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 from handshape_addon.solver import (load_model,  # noqa: E402
                                     )
-from handshape_addon.solver import planner  # noqa: E402
+from handshape_addon.solver import precision  # noqa: E402
 from handshape_addon.solver.mesh_surface import MeshSurface  # noqa: E402
-from handshape_addon.solver.polish import GraspPenalty  # noqa: E402
+from handshape_addon.solver.precision.polish import GraspPenalty  # noqa: E402
+from handshape_addon.solver.precision.validate import evaluate  # noqa: E402
 from handshape_addon.solver.surface import Box, Cylinder, Sphere  # noqa: E402
 
 CENTRE = (0.3, 0.05, 0.0)
@@ -117,14 +118,14 @@ def mesh_cases(quick):
 def run_planner(model, surface, grasp, repeats):
     t0 = time.perf_counter()
     try:
-        planner.plan(model, surface, grasp, MU, seed=0)
-    except planner.PlanningError as exc:
+        precision.plan(model, surface, precision.PlanOptions(grasp, friction=MU, seed=0))
+    except precision.PlanningError as exc:
         return {"refused": str(exc)}
     first_ms = (time.perf_counter() - t0) * 1000
     times, valid, seed0 = [], [], None
     for seed in range(repeats):
         t0 = time.perf_counter()
-        result = planner.plan(model, surface, grasp, MU, seed=seed)
+        result = precision.plan(model, surface, precision.PlanOptions(grasp, friction=MU, seed=seed))
         times.append((time.perf_counter() - t0) * 1000)
         valid.append(result.valid)
         if seed == 0:
@@ -158,7 +159,7 @@ class Baseline(GraspPenalty):
             if best_f < FEASIBLE:
                 break
         q, wrist = self.decode(best_x[None])
-        candidate = planner._evaluate(self.model, self.surface, self.grasp, q, wrist, MU)[0]
+        candidate = evaluate(self.model, self.surface, self.grasp, q, wrist)[0]
         return candidate, best_f, iterations
 
 

@@ -30,6 +30,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 from handshape_addon.scene_geometry import BVHOverlapQuery, BVHSurface  # noqa: E402
 from handshape_addon.solver import load_model  # noqa: E402
 from handshape_addon.solver import wrap as wrap_solver  # noqa: E402
+from handshape_addon.solver.tolerances import WRAP_PENETRATION_TOL  # noqa: E402
 from handshape_addon.solver.surface import Box, Cylinder, Sphere  # noqa: E402
 # uv_sphere already places its sphere at precision's CENTRE, which is this benchmark's centre too.
 from precision import CENTRE, MESH_STACKS, fmt, mm, uv_sphere  # noqa: E402
@@ -135,7 +136,7 @@ def print_summary(s, rows):
     if "growth_1k_100k" in s:
         print(f"growth of the wrap median, 1k -> 100k triangles: {s['growth_1k_100k']:.2f}x")
     print(f"largest penetration over all cases: {fmt(s['max_penetration_mm'], '{:.2f}')} mm"
-          f"   SPEC <= {wrap_solver.PENETRATION_TOL * 1000:.1f} mm")
+          f"   SPEC <= {WRAP_PENETRATION_TOL * 1000:.1f} mm")
 
 
 def provenance():
@@ -179,7 +180,7 @@ def main(argv=None):
     out.parent.mkdir(parents=True, exist_ok=True)
     config = {"repeats": repeats, "quick": args.quick, "centre": CENTRE, "mesh_diameter": MESH_DIAMETER,
               "step_degrees": STEP_DEGREES, "spec": {"mesh_20k_median_ms": SPEC_MESH_20K_MS,
-                                            "max_penetration_mm": wrap_solver.PENETRATION_TOL * 1000}}
+                                            "max_penetration_mm": WRAP_PENETRATION_TOL * 1000}}
     out.write_text(json.dumps({"config": config, "provenance": provenance(), "cases": rows, "summary": summary,
                                "seconds": elapsed}, indent=1))
     print(f"written {out}")

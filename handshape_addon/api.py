@@ -291,19 +291,19 @@ def plan(hand, target, grasp="PINCH", friction=0.5, ranking="EPSILON", candidate
 def plan_steps(hand, target, grasp="PINCH", friction=0.5, ranking="EPSILON", candidates=5, seed=0):
     """`plan` as a solve of (fraction, stage) steps (solver/progress.py), for progress and Esc in the GUI."""
     from .scene_geometry import TargetError, surface_steps
-    from .solver import planner
+    from .solver import precision
     _check_grasp_inputs(hand, target)
     model = model_for(hand)
     bpy.context.view_layer.update()  # world matrices of objects moved since the last update
     yield 0.0, "reading the target"
     try:
-        surface = yield from scaled(surface_steps(hand, target, check_size=lambda extents: planner.check_size(
+        surface = yield from scaled(surface_steps(hand, target, check_size=lambda extents: precision.check_size(
             model, grasp, extents)), 0.0, 0.3)  # reading a big mesh can take longer than planning on it
-        return (yield from scaled(planner.plan_steps(model, surface, grasp, friction, ranking, candidates, seed),
+        return (yield from scaled(precision.plan_steps(model, surface, precision.PlanOptions(grasp, friction, ranking, candidates, seed)),
                                   0.3, 1.0))
     except TargetError as exc:
         raise HandshapeError(str(exc)) from None
-    except planner.PlanningError as exc:
+    except precision.PlanningError as exc:
         raise HandshapeError(f"Cannot grasp '{target.name}': {exc}") from None
 
 

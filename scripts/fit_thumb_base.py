@@ -15,7 +15,8 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from handshape_addon.solver import load_model, planner  # noqa: E402
+from handshape_addon.solver import load_model, precision  # noqa: E402
+from handshape_addon.solver.precision import templates  # noqa: E402
 from handshape_addon.solver.model import rotation_xyz  # noqa: E402
 
 BINS = [0.01, 0.02, 0.03, 0.045, 0.06, 0.08, 0.10]
@@ -26,10 +27,10 @@ def coverage(base, cmc, rotation):
                                 base_rotation=rotation_xyz(rotation))
     model = dataclasses.replace(base, thumb=thumb, source=f"fit {cmc} {rotation}")
     counts = {}
-    for grasp in planner.GRASPS:
+    for grasp in precision.GRASPS:
         try:
-            counts[grasp] = np.histogram(planner.opposition_library(model, grasp)["width"], bins=BINS)[0]
-        except planner.PlanningError:
+            counts[grasp] = np.histogram(precision.opposition_library(model, grasp)["width"], bins=BINS)[0]
+        except precision.PlanningError:
             counts[grasp] = np.zeros(len(BINS) - 1, int)
     # A key pinch holds thin things: only its first four bins count.
     score = sum(int(np.minimum(c[:4] if g == "LATERAL" else c, 3).sum()) for g, c in counts.items())
@@ -41,7 +42,7 @@ def main():
     parser.add_argument("--iterations", type=int, default=250)
     parser.add_argument("--seed", type=int, default=2)
     args = parser.parse_args()
-    planner.LIBRARY_WIDTHS = np.arange(0.01, 0.10, 0.005)
+    templates.LIBRARY_WIDTHS = np.arange(0.01, 0.10, 0.005)
     base = load_model()
     rng = np.random.default_rng(args.seed)
     cmc, rot = np.array([0.151, 0.036, 0.174]), np.array([1.0, 16.0, 25.0])

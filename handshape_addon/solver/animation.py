@@ -8,17 +8,16 @@ would cut through the object, a via pose takes the hand around it.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from .geometry_ops import transform_points
 from .kinematics import capsules
-from .model import DOF_INDEX, DOF_NAMES
-from .wrap import THUMB_PRESHAPE
+from .model import DOF_INDEX
+from .tolerances import PATH_CLEARANCE
+from .wrap import preshape
 
-PATH_CLEARANCE = 2e-3     # SPEC 5: no frame deeper than 2 mm
 SAMPLES_PER_SEGMENT = 12
 
 
@@ -141,10 +140,7 @@ WRAP_ARRIVAL = 0.3   # the wrap's approach takes this fraction of the frame rang
 def wrap_keys(model, result, frame_start, frame_end):
     """The wrap as keys (SPEC 4 and 5): the approach with the thumb preshaped, then one key
     per closing stop, each joint closing after the one before, as the wrap found them."""
-    q = np.zeros(len(DOF_NAMES))
-    for dof, degrees in THUMB_PRESHAPE.items():
-        q[DOF_INDEX[dof]] = math.radians(degrees)
-    q = model.clamp(q)
+    q = preshape(model)
     span = frame_end - frame_start
     arrive = frame_start + int(round(WRAP_ARRIVAL * span))
     keys = [Key(frame_start, q.copy(), result.start_wrist), Key(arrive, q.copy(), result.wrist)]

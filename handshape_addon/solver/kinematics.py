@@ -171,3 +171,16 @@ def pose_capsules(pose: HandPose):
     tails = np.stack([pose.tail(s) for s in SEGMENTS], axis=-2)
     radii = np.array([segment_radius(model, s) for s in SEGMENTS])
     return heads, tails, radii
+
+
+def digit_world_segments(model: HandModel, digit: str, angles, wrist, segments=None):
+    """(heads, tails) (..., K, 3) of one digit's segments (its moving ones by default) placed
+    by `wrist` (world from H): the digit's own kinematics only, not the whole hand's."""
+    frames = digit_frames(model, digit, angles)
+    segments = list(frames) if segments is None else segments
+    heads, tails = [], []
+    for seg in segments:
+        w = wrist @ frames[seg]
+        heads.append(w[..., :3, 3])
+        tails.append(w[..., :3, 3] + segment_length(model, seg) * w[..., :3, 0])
+    return np.stack(heads, -2), np.stack(tails, -2)

@@ -3,7 +3,7 @@ joints one after another until each one's bones touch the object.
 
 Unlike the thesis's Java 3D version, contact is decided on the skin capsules and every
 stop is refined by bisection, so no phalanx sinks into the object: each stop leaves the
-skin within CONTACT_TOL of the surface and at most PENETRATION_TOL inside it. The closing
+skin within WRAP_CONTACT_TOL of the surface and at most WRAP_PENETRATION_TOL inside it. The closing
 works on any `Query` (bpy-free): a surface's signed distance here, Blender's BVH tree of
 the evaluated target in the add-on.
 """
@@ -16,14 +16,13 @@ import numpy as np
 
 from .errors import WrapError
 from .geometry_ops import normalize, segment_distance
-from .kinematics import SEGMENTS, capsules, digit_frames, segment_length, segment_radius
+from .kinematics import SEGMENTS, capsules, digit_world_segments, segment_radius
 from .model import DOF_INDEX, DOF_NAMES, FINGERS, HandModel
 from .progress import run, scaled
+from .tolerances import WRAP_CONTACT_TOL, WRAP_OVERLAP_TOL, WRAP_PENETRATION_TOL
 
-CONTACT_TOL = 1e-3
-PENETRATION_TOL = 0.5e-3
-OVERLAP_TOL = 1e-3
 SAMPLES = 7
+STOP_BISECTIONS = 8   # 2 degrees / 256: hundredths of a millimetre at the fingertip
 # Closing order (SPEC 4): index, middle, ring, little, then the thumb; in each digit from
 # the palm outward. The thumb first rolls in front of the palm (thumb_tr) so that its
 # flexions close it against the object and not alongside the fingers.
@@ -31,6 +30,9 @@ JOINT_ORDER = [f"{f}_{j}" for f in FINGERS for j in ("mcp", "pip", "dip")] + ["t
 THUMB_PRESHAPE = {"thumb_tr": 75.0, "thumb_tm": -10.0}
 PHALANGES = [f"{f}_{p}" for f in FINGERS for p in ("proximal", "middle", "distal")] + \
     ["thumb_proximal", "thumb_distal"]
+PALM_CENTRE = np.array([0.45, 0.0, -0.02])   # between the metacarpal heads, in hand lengths (H frame)
+START_BACKOFF = 0.6       # the hand starts this many hand lengths beyond the object's size
+SHAPE_SAMPLES, SHAPE_SEED = 512, 7   # surface samples for the object's principal axes
 _SEG = {s: i for i, s in enumerate(SEGMENTS)}
 _DIGIT = np.array([s.split("_")[0] for s in SEGMENTS])
 
@@ -63,13 +65,13 @@ class WrapResult:
     wrist: np.ndarray           # (4, 4) world from H
     start_wrist: np.ndarray     # (4, 4) the pose the approach starts from
     stops: list                 # [(dof, radians, reason)] in closing order
-    contacts: list              # segment names touching (gap <= CONTACT_TOL)
+    contacts: list              # segment names touching (gap <= WRAP_CONTACT_TOL)
     contact_ratio: float        # touching phalanges / 14
     max_penetration: float      # metres
     warnings: list = field(default_factory=list)
 
 
-def _hand_capsules(model, q, wrist):
+def placed_capsules(model, q, wrist):
     heads, tails, radii = capsules(model, q)
     r, t = wrist[:3, :3], wrist[:3, 3]
     return heads @ r.T + t, tails @ r.T + t, radii
@@ -82,8 +84,7 @@ def wrist_facing(model, surface, direction=None, start_point=np.zeros(3)):
     The hand starts clear of the object, at a distance of its size plus a hand length.
     """
     com = np.asarray(surface.centre_of_mass, float)
-    rng = np.random.default_rng(7)
-    pts, _ = surface.sample(512, rng)
+    pts, _ = surface.sample(SHAPE_SAMPLES, np.random.default_rng(SHAPE_SEED))
     centred = pts - pts.mean(axis=0)
     axes = np.linalg.eigh(centred.T @ centred)[1]          # columns: smallest to largest spread
     spans = np.ptp(centred @ axes, axis=0)
@@ -105,24 +106,24 @@ def wrist_facing(model, surface, direction=None, start_point=np.zeros(3)):
     x = np.cross(y, z)
     # The palm's centre (between the metacarpal heads) goes onto the line through the
     # centre of mass along the approach.
-    palm_centre = np.array([0.45, 0.0, -0.02]) * model.hand_length * np.array([1, 1, model.mirror])
+    palm_centre = PALM_CENTRE * model.hand_length * np.array([1, 1, model.mirror])
     rot = np.column_stack([x, y, z])
-    back = surface.torque_scale + 0.6 * model.hand_length
+    back = surface.torque_scale + START_BACKOFF * model.hand_length
     wrist = np.eye(4)
     wrist[:3, :3] = rot
     wrist[:3, 3] = com - rot @ palm_centre - y * back
     return wrist
 
 
-def _approach(model, query, q, wrist, direction):
+def advance_until_contact(model, query, q, wrist, direction):
     """Translate along `direction` until the first skin touches; bisection on the distance."""
     def gap(d):
         w = wrist.copy()
         w[:3, 3] = w[:3, 3] + d * direction
-        return query.gaps(*_hand_capsules(model, q, w)).min()
+        return query.gaps(*placed_capsules(model, q, w)).min()
 
     g = gap(0.0)
-    if g < -PENETRATION_TOL:
+    if g < -WRAP_PENETRATION_TOL:
         raise WrapError("the hand starts inside the object: move it away or pick another approach")
     # Conservative advancement: a translation by the current gap cannot reach into the
     # object, however thin it is, so nothing is jumped over on the way.
@@ -163,15 +164,74 @@ def _others_overlap(model, heads, tails, radii, moved):
     return float((radii[a] + radii[b] - d).max()) if len(a) else -np.inf
 
 
-def _digit_segments(model, digit, q, wrist, indices):
-    """(heads, tails) of the given segments of one digit: its kinematics only, not the hand's."""
-    frames = digit_frames(model, digit, q)
-    heads, tails = [], []
-    for i in indices:
-        w = wrist @ frames[SEGMENTS[i]]
-        heads.append(w[:3, 3])
-        tails.append(w[:3, 3] + segment_length(model, SEGMENTS[i]) * w[:3, 0])
-    return np.array(heads), np.array(tails)
+def preshape(model: HandModel):
+    """The open hand the wrap starts from: joints at 0 but the thumb, abducted out of the palm's way."""
+    q = np.zeros(len(DOF_NAMES))
+    for dof, degrees in THUMB_PRESHAPE.items():
+        q[DOF_INDEX[dof]] = math.radians(degrees)
+    return model.clamp(q)
+
+
+class JointSweep:
+    """One joint of the closing, from the pose `q`: the bones it moves, their skins at a trial
+    angle and what blocks them there. The other bones stay where they are."""
+
+    def __init__(self, model, query, wrist, q, dof):
+        self.model, self.query, self.wrist, self.q, self.dof = model, query, wrist, q, dof
+        self.i = DOF_INDEX[dof]
+        self.digit = dof.split("_")[0]
+        self.moved = moved_segments(dof)
+        self.names = [SEGMENTS[m] for m in self.moved]
+        self.radii = np.array([segment_radius(model, s) for s in self.names])
+        self.all_heads, self.all_tails, self.all_radii = placed_capsules(model, q, wrist)
+
+    def capsules_at(self, angle):
+        trial = self.q.copy()
+        trial[self.i] = angle
+        heads, tails = digit_world_segments(self.model, self.digit, trial, self.wrist, self.names)
+        return heads, tails, self.radii
+
+    def clearance(self, angle):
+        """(gap to the object, deepest overlap with the other digits) of the moved bones."""
+        heads, tails, radii = self.capsules_at(angle)
+        h, tl = self.all_heads.copy(), self.all_tails.copy()
+        h[self.moved], tl[self.moved] = heads, tails
+        return self.query.gaps(heads, tails, radii).min(), _others_overlap(self.model, h, tl, self.all_radii,
+                                                                              self.moved)
+
+    def blocked(self, angle):
+        gap, overlap = self.clearance(angle)
+        return "object" if gap < 0 else ("digit" if overlap > WRAP_OVERLAP_TOL else None)
+
+    def lever(self):
+        """The farthest a moved point can be from this joint's axis: it bounds how far it moves."""
+        heads, tails, radii = self.capsules_at(self.q[self.i])
+        return float(np.max(np.linalg.norm(np.vstack([heads, tails]) - heads[0], axis=1)) + radii.max())
+
+
+def close_joint(sweep: JointSweep, step):
+    """Sweep one joint toward flexion until it touches or reaches its limit: (angle, reason)."""
+    angle = sweep.q[sweep.i]
+    if sweep.blocked(angle):
+        return float(angle), "touching at the start"
+    hi_limit = sweep.model.limits[sweep.i, 1]
+    lever = sweep.lever()
+    while angle < hi_limit:
+        gap, overlap = sweep.clearance(angle)
+        free = min(gap, WRAP_OVERLAP_TOL - overlap)
+        nxt = min(angle + max(step, free / lever), hi_limit)
+        hit = sweep.blocked(nxt)
+        if hit:
+            lo, hi = angle, nxt
+            for _ in range(STOP_BISECTIONS):
+                mid = (lo + hi) / 2
+                if sweep.blocked(mid):
+                    hi = mid
+                else:
+                    lo = mid
+            return float(_confirmed(sweep.query, sweep.capsules_at, lo, sweep.q[sweep.i])), hit
+        angle = nxt
+    return float(angle), "limit"
 
 
 def close_steps(model: HandModel, query, wrist, step=math.radians(2.0)):
@@ -182,65 +242,13 @@ def close_steps(model: HandModel, query, wrist, step=math.radians(2.0)):
     (conservative advancement), so a longer step cannot pass through anything. The first
     blocked step is bisected back to the contact.
     """
-    q = np.zeros(len(DOF_NAMES))
-    for dof, deg in THUMB_PRESHAPE.items():
-        q[DOF_INDEX[dof]] = math.radians(deg)
-    q = model.clamp(q)
+    q = preshape(model)
     stops = []
     for n, dof in enumerate(JOINT_ORDER):
         yield n / len(JOINT_ORDER), f"closing {dof.replace('_', ' ')}"
-        i = DOF_INDEX[dof]
-        digit = dof.split("_")[0]
-        moved = moved_segments(dof)
-        radii = np.array([segment_radius(model, SEGMENTS[m]) for m in moved])
-        hi_limit = model.limits[i, 1]
-        all_heads, all_tails, all_radii = _hand_capsules(model, q, wrist)  # the others stay put
-
-        def clearance(angle):
-            """(gap to the object, deepest overlap with the other digits) of the moved bones."""
-            trial = q.copy()
-            trial[i] = angle
-            heads, tails = _digit_segments(model, digit, trial, wrist, moved)
-            h, tl = all_heads.copy(), all_tails.copy()
-            h[moved], tl[moved] = heads, tails
-            return query.gaps(heads, tails, radii).min(), _others_overlap(model, h, tl, all_radii, moved)
-
-        def _moved_capsules(angle):
-            trial = q.copy()
-            trial[i] = angle
-            heads, tails = _digit_segments(model, digit, trial, wrist, moved)
-            return heads, tails, radii
-
-        def blocked(angle):
-            gap, overlap = clearance(angle)
-            return "object" if gap < 0 else ("digit" if overlap > OVERLAP_TOL else None)
-
-        # The farthest a moved point can be from this joint's axis bounds how far it moves.
-        heads, tails = _digit_segments(model, digit, q, wrist, moved)
-        lever = float(np.max(np.linalg.norm(np.vstack([heads, tails]) - heads[0], axis=1)) + radii.max())
-        angle = q[i]
-        if blocked(angle):
-            stops.append((dof, float(angle), "touching at the start"))
-            continue
-        reason = "limit"
-        while angle < hi_limit:
-            gap, overlap = clearance(angle)
-            free = min(gap, OVERLAP_TOL - overlap)
-            nxt = min(angle + max(step, free / lever), hi_limit)
-            hit = blocked(nxt)
-            if hit:
-                lo, hi = angle, nxt
-                for _ in range(8):  # 2 degrees / 256: hundredths of a millimetre at the fingertip
-                    mid = (lo + hi) / 2
-                    if blocked(mid):
-                        hi = mid
-                    else:
-                        lo = mid
-                angle, reason = _confirmed(query, _moved_capsules, lo, q[i]), hit
-                break
-            angle = nxt
-        q[i] = angle
-        stops.append((dof, float(angle), reason))
+        angle, reason = close_joint(JointSweep(model, query, wrist, q, dof), step)
+        q[DOF_INDEX[dof]] = angle
+        stops.append((dof, angle, reason))
     return q, stops
 
 
@@ -296,15 +304,12 @@ def wrap_steps(model: HandModel, surface, query=None, direction=None, step_degre
     yield 0.0, "facing the object"
     start = wrist_facing(model, surface, direction, start_point)
     palm = start[:3, 1].copy()
-    q0 = np.zeros(len(DOF_NAMES))
-    for dof, deg in THUMB_PRESHAPE.items():
-        q0[DOF_INDEX[dof]] = math.radians(deg)
-    q0 = model.clamp(q0)
+    q0 = preshape(model)
     yield 0.05, "approaching"
-    wrist = _approach(model, query, q0, start, palm)
+    wrist = advance_until_contact(model, query, q0, start, palm)
     angles, stops = yield from scaled(close_steps(model, query, wrist, math.radians(step_degrees)), 0.15, 1.0)
-    heads, tails, radii = _hand_capsules(model, angles, wrist)
+    heads, tails, radii = placed_capsules(model, angles, wrist)
     gaps = query.gaps(heads, tails, radii)
-    touching = [s for s, g in zip(SEGMENTS, gaps) if g <= CONTACT_TOL]
+    touching = [s for s, g in zip(SEGMENTS, gaps) if g <= WRAP_CONTACT_TOL]
     ratio = sum(s in touching for s in PHALANGES) / len(PHALANGES)
     return WrapResult(angles, wrist, start, stops, touching, ratio, float(max(0.0, -gaps.min())), warnings)

@@ -32,7 +32,7 @@ import pytest  # noqa: E402
 
 from blender_helpers import full_state, state_diff  # noqa: E402
 from handshape_addon import api, rig  # noqa: E402
-from handshape_addon.solver import DOF_NAMES, load_model, planner  # noqa: E402
+from handshape_addon.solver import DOF_NAMES, load_model, precision  # noqa: E402
 from handshape_addon.solver import wrap as wrap_solver  # noqa: E402
 
 HAND, TARGET = "Hand.R", "Cylinder"
@@ -44,7 +44,7 @@ LINKED = "Hand 'Hand.R' is linked from a library: make it local first (Object > 
 def limits():
     """The hand's size limits, cm as the reports print them, by grasp type (and WRAP)."""
     model = load_model(hand_length=0.19, side="RIGHT")
-    out = {g: planner.aperture_limits(model, g) for g in planner.GRASPS}
+    out = {g: precision.aperture_limits(model, g) for g in precision.GRASPS}
     out["WRAP"] = wrap_solver.size_limits(model)
     return out
 
@@ -482,9 +482,9 @@ CASES = [
     Case("calculate/nan", "calculate", box_with(math.nan), "ERROR", NOT_FINITE),
     Case("calculate/inf", "calculate", box_with(math.inf), "ERROR", NOT_FINITE),
     *[Case(f"calculate/too large {g.lower()}", "calculate", too_large(g), "ERROR", LARGE, {"grasp": g})
-      for g in planner.GRASPS],
+      for g in precision.GRASPS],
     *[Case(f"calculate/too small {g.lower()}", "calculate", too_small(g), "ERROR", SMALL, {"grasp": g})
-      for g in planner.GRASPS],
+      for g in precision.GRASPS],
     Case("calculate/1M triangles too large", "calculate", million_triangles(0.15), "ERROR",
          LARGE.replace("'Sphere'", "'Million'").replace("{size}", "30.0"), {"grasp": "PINCH"}),
     Case("calculate/1M triangles too small", "calculate", million_triangles(0.004), "ERROR",

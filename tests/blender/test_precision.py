@@ -7,7 +7,7 @@ import pytest
 
 from grasp_checks import TESSELLATION, joint_limits_hold, measure
 from handshape_addon import api
-from handshape_addon.solver.planner import GAP_TOL, PENETRATION_TOL
+from handshape_addon.solver.tolerances import GAP_TOL, PENETRATION_TOL
 
 # Grasped dimension per size (thesis 6.1 and the issue): box and cylinder, sphere.
 SIZES = {"thin": (0.015, 0.02), "medium": (0.04, 0.045), "thick": (0.07, 0.07)}

@@ -6,7 +6,7 @@ from blender_helpers import scene_state
 from grasp_checks import TESSELLATION, joint_limits_hold, measure
 from handshape_addon import api, keys
 from handshape_addon.solver import FINGERS
-from handshape_addon.solver.wrap import PENETRATION_TOL
+from handshape_addon.solver.tolerances import WRAP_PENETRATION_TOL as PENETRATION_TOL
 
 PHALANGES = {f: [f"{f}_{p}.R" for p in ("proximal", "middle", "distal")] for f in FINGERS}
 

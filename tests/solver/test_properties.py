@@ -1,4 +1,4 @@
-"""Property-based tests (hypothesis) of the solver: IK against FK, IK limits, epsilon, the planner.
+"""Property-based tests (hypothesis) of the solver: IK against FK, IK limits, epsilon, the precision.
 
 Every test is derandomised (the same examples on every run, so CI is deterministic) and has
 no deadline (the machine is shared; timings are noisy).
@@ -13,11 +13,14 @@ from hypothesis import strategies as st
 from scipy.optimize import linprog
 from scipy.spatial.transform import Rotation
 
-from handshape_addon.solver import (DOF_INDEX, DOF_NAMES, FINGERS, HAND_LENGTH_RANGE, forward_kinematics,
-                                    load_model, planner)
+from handshape_addon.solver import (DOF_INDEX, DOF_NAMES, FINGERS, HAND_LENGTH_RANGE, forward_kinematics, load_model,
+                                    precision)
 from handshape_addon.solver.ik import finger_ik, thumb_ik
+from handshape_addon.solver.precision import PlanOptions
+from handshape_addon.solver.precision.contacts import LATERAL_S, PAD_S, THUMB_TILTS
 from handshape_addon.solver.quality import epsilon, primitive_wrenches
 from handshape_addon.solver.surface import Box, Cylinder, Sphere
+from handshape_addon.solver.tolerances import GAP_TOL
 
 PROPERTY = settings(derandomize=True, deadline=None, max_examples=300, database=None,
                     suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
@@ -83,8 +86,8 @@ def thumb_point(model, q, s):
 @PROPERTY
 @given(hand_length=hand_lengths, side=sides, finger=st.sampled_from(FINGERS),
        abd=fractions, mcp=fractions, pip=fractions,
-       contact=st.one_of(st.tuples(st.just("distal"), st.one_of(st.sampled_from(planner.PAD_S), fractions)),
-                         st.tuples(st.just("middle"), st.one_of(st.sampled_from(planner.LATERAL_S), fractions))))
+       contact=st.one_of(st.tuples(st.just("distal"), st.one_of(st.sampled_from(PAD_S), fractions)),
+                         st.tuples(st.just("middle"), st.one_of(st.sampled_from(LATERAL_S), fractions))))
 def test_finger_ik_of_fk_gives_back_the_target(hand_length, side, finger, abd, mcp, pip, contact):
     model = model_for(hand_length, side)
     segment, s = contact
@@ -104,7 +107,7 @@ def test_finger_ik_of_fk_gives_back_the_target(hand_length, side, finger, abd, m
 # The thumb IK assumes thumb_tw = 0 (the planar thumb the planner poses).
 @PROPERTY
 @given(hand_length=hand_lengths, side=sides, tr=fractions, tm=fractions, mcp=fractions, ip=fractions,
-       s=st.one_of(st.sampled_from(planner.PAD_S), fractions), tilt=st.sampled_from(planner.THUMB_TILTS))
+       s=st.one_of(st.sampled_from(PAD_S), fractions), tilt=st.sampled_from(THUMB_TILTS))
 def test_thumb_ik_of_fk_gives_back_the_target(hand_length, side, tr, tm, mcp, ip, s, tilt):
     model = model_for(hand_length, side)
     q = pose_from(model, {"thumb_tr": tr, "thumb_tm": tm, "thumb_mcp": mcp, "thumb_ip": ip})
@@ -155,7 +158,7 @@ def test_finger_ik_never_returns_an_angle_outside_its_limits(hand_length, finger
 
 @PROPERTY
 @given(hand_length=hand_lengths, offset=vectors, scale=st.floats(0.0, 2.0), normal=vectors, s=fractions,
-       tilt=st.sampled_from(planner.THUMB_TILTS))
+       tilt=st.sampled_from(THUMB_TILTS))
 def test_thumb_ik_never_returns_an_angle_outside_its_limits(hand_length, offset, scale, normal, s, tilt):
     assume(np.linalg.norm(normal) > 1e-3)
     model = model_for(hand_length, "RIGHT")
@@ -279,17 +282,17 @@ PLANS = settings(PROPERTY, max_examples=24)  # a plan takes 0.05-4 s
 
 
 @PLANS
-@given(surface=surfaces, grasp=st.sampled_from(sorted(planner.GRASPS)), side=sides,
+@given(surface=surfaces, grasp=st.sampled_from(sorted(precision.GRASPS)), side=sides,
        mu=st.sampled_from([0.0, 0.3, 0.5, 1.0]), ranking=st.sampled_from(["EPSILON", "CENTROID"]))
 def test_planner_returns_a_result_or_refuses_with_a_reason(surface, grasp, side, mu, ranking):
     model = model_for(0.19, side)
     try:
-        result = planner.plan(model, surface, grasp, mu=mu, ranking=ranking)
-    except planner.PlanningError as refusal:
+        result = precision.plan(model, surface, PlanOptions(grasp, friction=mu, ranking=ranking))
+    except precision.PlanningError as refusal:
         event("refused")
         assert str(refusal).strip()
         return
-    assert isinstance(result, planner.PlanResult)
+    assert isinstance(result, precision.PlanResult)
     if not result.valid:
         event("no valid grasp")
         assert isinstance(result.reason, str) and result.reason.strip()
@@ -300,5 +303,5 @@ def test_planner_returns_a_result_or_refuses_with_a_reason(surface, grasp, side,
     assert np.isfinite(best.angles).all() and np.isfinite(best.wrist).all()
     assert model.within_limits(best.angles) and model.mcp_inequalities_hold(best.angles)
     np.testing.assert_allclose(model.couple_dip(best.angles), best.angles, atol=1e-12)
-    assert len(best.contacts) == len(planner.GRASPS[grasp])
-    assert max(abs(c.gap) for c in best.contacts) <= planner.GAP_TOL
+    assert len(best.contacts) == len(precision.GRASPS[grasp])
+    assert max(abs(c.gap) for c in best.contacts) <= GAP_TOL

@@ -6,7 +6,8 @@ import pytest
 from handshape_addon.solver import load_model
 from handshape_addon.solver.progress import run
 from handshape_addon.solver.surface import Box, Cylinder, Sphere
-from handshape_addon.solver.wrap import PENETRATION_TOL, SurfaceQuery, _approach, _hand_capsules, wrap, wrap_steps
+from handshape_addon.solver.tolerances import WRAP_PENETRATION_TOL as PENETRATION_TOL
+from handshape_addon.solver.wrap import SurfaceQuery, advance_until_contact, placed_capsules, wrap, wrap_steps
 
 ROTATED = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
 
@@ -23,7 +24,7 @@ def sampled_gap(surface, heads, tails, radii, n=201):
 def test_wrap_touches_without_entering(surface):
     model = load_model()
     result = wrap(model, surface)
-    heads, tails, radii = _hand_capsules(model, result.angles, result.wrist)
+    heads, tails, radii = placed_capsules(model, result.angles, result.wrist)
     assert sampled_gap(surface, heads, tails, radii) >= -PENETRATION_TOL
     assert result.contact_ratio >= 0.5
 
@@ -35,8 +36,8 @@ def test_the_approach_does_not_jump_over_a_thin_plate():
     q = np.zeros(len(model.limits))
     start = np.eye(4)
     start[:3, 3] = [0.3 - 0.45 * model.hand_length, -0.25, 0.0]
-    wrist = _approach(model, SurfaceQuery(plate), q, start, np.array([0.0, 1.0, 0.0]))
-    heads, tails, radii = _hand_capsules(model, q, wrist)
+    wrist = advance_until_contact(model, SurfaceQuery(plate), q, start, np.array([0.0, 1.0, 0.0]))
+    heads, tails, radii = placed_capsules(model, q, wrist)
     gap = sampled_gap(plate, heads, tails, radii)
     assert -PENETRATION_TOL <= gap <= 1e-3
     assert wrist[1, 3] < 0.05  # still on the near side

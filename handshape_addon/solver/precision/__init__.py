@@ -1,46 +1,22 @@
 """Precision grasps (SPEC 3; thesis ch. 4 and 5.1): pinch, tripod, five-finger and lateral.
 
-The front door of the planner: `plan(model, surface, options)` and its stepped form.
+The search runs from the object to the hand, a stage per module:
+1. `pairs`: opposition pairs on the object, the two virtual fingers of Iberall (thesis 4.3);
+2. `templates`: hand poses whose thumb pad opposes the virtual finger at each pair's width;
+3. `screen`: wrist poses aligning a template to a pair at several rolls, screened for penetration;
+4. `refine` and `closing`: every kept candidate's digits solved by analytic IK onto the surface;
+5. `validate` (with `approach`): exact validation on the skin capsules (SPEC section 3);
+6. `rank`: the quality measures and the ranking;
+`plan` runs them in order, with the fallbacks of `polish` when nothing is valid. Everything is
+vectorised over candidates; the surface is any `surface.Surface`.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 from ..errors import PlanningError
-from .. import planner as _stages
-from ..planner import GRASPS, Contact, GraspCandidate, PlanResult, aperture_limits
-
-RANKINGS = ("EPSILON", "CENTROID")
-
-
-@dataclass(frozen=True)
-class PlanOptions:
-    """What a caller asks of the planner (SPEC 3)."""
-    grasp: str = "PINCH"
-    friction: float = 0.5        # Coulomb coefficient mu
-    ranking: str = "EPSILON"     # EPSILON: valid, then epsilon, then u; CENTROID: u alone
-    keep: int = 5                # how many ranked candidates to return
-    seed: int = 0
-
-
-def _options(options):
-    return PlanOptions(grasp=options) if isinstance(options, str) else options
-
-
-def check_size(model, grasp, extents):
-    """Refuse an object too large or too small for the grasp type (its principal `extents`, largest first)."""
-    _stages.check_size(model, grasp, extents)
-
-
-def plan(model, surface, options: PlanOptions | str = PlanOptions()) -> PlanResult:
-    o = _options(options)
-    return _stages.plan(model, surface, o.grasp, o.friction, o.ranking, o.keep, o.seed)
-
-
-def plan_steps(model, surface, options: PlanOptions | str = PlanOptions()):
-    o = _options(options)
-    return _stages.plan_steps(model, surface, o.grasp, o.friction, o.ranking, o.keep, o.seed)
-
+from .contacts import GRASPS
+from .plan import check_size, plan, plan_steps
+from .results import RANKINGS, Contact, GraspCandidate, PlanOptions, PlanResult
+from .templates import aperture_limits, opposition_library
 
 __all__ = ["GRASPS", "RANKINGS", "Contact", "GraspCandidate", "PlanOptions", "PlanResult", "PlanningError",
-           "aperture_limits", "check_size", "plan", "plan_steps"]
+           "aperture_limits", "check_size", "opposition_library", "plan", "plan_steps"]

@@ -9,8 +9,10 @@ import math
 import numpy as np
 import pytest
 
-from handshape_addon.solver import capsules, load_model, planner
-from handshape_addon.solver.polish import DeadZonePenalty, GraspPenalty
+from handshape_addon.solver import SEGMENTS, capsules, load_model, precision
+from handshape_addon.solver.precision.polish import DeadZonePenalty, GraspPenalty
+from handshape_addon.solver.precision.validate import evaluate
+from handshape_addon.solver.tolerances import GAP_TOL, PENETRATION_TOL
 from handshape_addon.solver.surface import Sphere
 
 BALL = Sphere([0.3, 0.05, 0.0], 0.01)
@@ -18,7 +20,7 @@ BALL = Sphere([0.3, 0.05, 0.0], 0.01)
 
 @pytest.fixture(scope="module")
 def right_grasp():
-    return planner.plan(load_model(), BALL, "FIVE_FINGER")
+    return precision.plan(load_model(), BALL, "FIVE_FINGER")
 
 
 def independent_checks(model, sphere, cand):
@@ -28,9 +30,9 @@ def independent_checks(model, sphere, cand):
     heads, tails = heads @ w[:3, :3].T + w[:3, 3], tails @ w[:3, :3].T + w[:3, 3]
     t = np.linspace(0, 1, 401)
     gaps = sphere.sdf(heads[:, None] + (tails - heads)[:, None] * t[:, None]).min(axis=1) - radii
-    assert gaps.min() >= -planner.PENETRATION_TOL - 1e-5
-    pads = [planner._SEG_INDEX[f"{d}_distal"] for d in planner.GRASPS["FIVE_FINGER"]]
-    assert np.abs(gaps[pads]).max() <= planner.GAP_TOL + 1e-5
+    assert gaps.min() >= -PENETRATION_TOL - 1e-5
+    pads = [SEGMENTS.index(f"{d}_distal") for d in precision.GRASPS["FIVE_FINGER"]]
+    assert np.abs(gaps[pads]).max() <= GAP_TOL + 1e-5
     assert model.within_limits(cand.angles) and model.mcp_inequalities_hold(cand.angles)
     np.testing.assert_allclose(model.couple_dip(cand.angles), cand.angles, atol=1e-12)
     # Opposition from the contacts: the thumb's inward normal against the line to the others' centroid.
@@ -43,13 +45,13 @@ def independent_checks(model, sphere, cand):
 @pytest.mark.parametrize("side", ["RIGHT", "LEFT"])
 def test_the_planner_finds_a_five_finger_grasp_of_a_2_cm_sphere(side, right_grasp):
     model = load_model(side=side)
-    result = right_grasp if side == "RIGHT" else planner.plan(model, BALL, "FIVE_FINGER")
+    result = right_grasp if side == "RIGHT" else precision.plan(model, BALL, "FIVE_FINGER")
     assert result.valid, result.reason
     assert [c.digit for c in result.best.contacts] == ["thumb", "index", "middle", "ring", "little"]
     assert result.best.metrics["force_closure"]
     independent_checks(model, BALL, result.best)
     if side == "RIGHT":  # deterministic through the fallbacks too
-        again = planner.plan(model, BALL, "FIVE_FINGER")
+        again = precision.plan(model, BALL, "FIVE_FINGER")
         np.testing.assert_array_equal(again.best.angles, result.best.angles)
         np.testing.assert_array_equal(again.best.wrist, result.best.wrist)
 
@@ -68,9 +70,9 @@ def test_the_centred_polish_walks_away_from_the_fit_and_the_dead_zone_brings_it_
     assert dead_zone.penalty(away[None])[0] > 1.0
     walked, _, _ = centred.minimise(x)
     q, wrist = centred.decode(walked[None])
-    assert not planner._evaluate(model, BALL, "FIVE_FINGER", q, wrist, 0.5)[0].valid
+    assert not evaluate(model, BALL, "FIVE_FINGER", q, wrist)[0].valid
     back, f, _ = dead_zone.minimise(walked)
     q, wrist = dead_zone.decode(back[None])
-    cand = planner._evaluate(model, BALL, "FIVE_FINGER", q, wrist, 0.5)[0]
+    cand = evaluate(model, BALL, "FIVE_FINGER", q, wrist)[0]
     assert f < 1e-3 and cand.valid, cand.failures
 

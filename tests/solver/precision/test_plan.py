@@ -3,9 +3,11 @@ import math
 import numpy as np
 import pytest
 
-from handshape_addon.solver import capsules, load_model, planner
+from handshape_addon.solver import SEGMENTS, capsules, load_model, precision
 from handshape_addon.solver.animation import penetration, reach_keys
+from handshape_addon.solver.precision import PlanOptions
 from handshape_addon.solver.surface import Box, Cylinder, Sphere
+from handshape_addon.solver.tolerances import GAP_TOL, PENETRATION_TOL
 
 CASES = [("PINCH", Cylinder([0.3, 0.05, 0.0], np.eye(3), 0.02, 0.10)),
          ("TRIPOD", Sphere([0.3, 0.05, 0.0], 0.0225)),
@@ -28,15 +30,15 @@ def sampled_gaps(surface, heads, tails, radii, n=201):
 @pytest.mark.parametrize("grasp, surface", CASES)
 def test_best_grasp_satisfies_the_constraints_independently(side, grasp, surface):
     model = load_model(side=side)
-    result = planner.plan(model, surface, grasp)
+    result = precision.plan(model, surface, grasp)
     assert result.valid, result.reason
     cand = result.best
     heads, tails, radii = world_capsules(model, cand)
     gaps = sampled_gaps(surface, heads, tails, radii)  # dense sampling, not the planner's own
-    assert gaps.min() >= -planner.PENETRATION_TOL - 1e-4
+    assert gaps.min() >= -PENETRATION_TOL - 1e-4
     for c in cand.contacts:
-        i = planner._SEG_INDEX[c.segment]
-        assert abs(gaps[i]) <= planner.GAP_TOL + 1e-4
+        i = SEGMENTS.index(c.segment)
+        assert abs(gaps[i]) <= GAP_TOL + 1e-4
     assert model.within_limits(cand.angles) and model.mcp_inequalities_hold(cand.angles)
     np.testing.assert_allclose(model.couple_dip(cand.angles), cand.angles, atol=1e-12)
     pts = np.array([c.point for c in cand.contacts])
@@ -52,25 +54,25 @@ def test_best_grasp_satisfies_the_constraints_independently(side, grasp, surface
 def test_deterministic_for_a_seed():
     model = load_model()
     grasp, surface = CASES[1]
-    a, b = planner.plan(model, surface, grasp, seed=3), planner.plan(model, surface, grasp, seed=3)
+    a, b = precision.plan(model, surface, PlanOptions(grasp, seed=3)), precision.plan(model, surface, PlanOptions(grasp, seed=3))
     np.testing.assert_array_equal(a.best.angles, b.best.angles)
     np.testing.assert_array_equal(a.best.wrist, b.best.wrist)
 
 
 def test_size_limits_are_reported_in_cm():
     model = load_model()
-    lo, hi = planner.aperture_limits(model, "PINCH")
-    with pytest.raises(planner.PlanningError, match=rf"too large for a pinch grasp: it is 30\.0 cm .* at most {hi * 100:.1f} cm"):
-        planner.plan(model, Box([0.5, 0, 0], np.eye(3), [0.3, 0.3, 0.3]), "PINCH")
-    with pytest.raises(planner.PlanningError, match="too small for a lateral grasp"):
-        planner.plan(model, Sphere([0.3, 0, 0], 0.002), "LATERAL")
-    with pytest.raises(planner.PlanningError, match="unknown grasp type 'WRAPX'"):
-        planner.plan(model, CASES[0][1], "WRAPX")
+    lo, hi = precision.aperture_limits(model, "PINCH")
+    with pytest.raises(precision.PlanningError, match=rf"too large for a pinch grasp: it is 30\.0 cm .* at most {hi * 100:.1f} cm"):
+        precision.plan(model, Box([0.5, 0, 0], np.eye(3), [0.3, 0.3, 0.3]), "PINCH")
+    with pytest.raises(precision.PlanningError, match="too small for a lateral grasp"):
+        precision.plan(model, Sphere([0.3, 0, 0], 0.002), "LATERAL")
+    with pytest.raises(precision.PlanningError, match="unknown grasp type 'WRAPX'"):
+        precision.plan(model, CASES[0][1], "WRAPX")
 
 
 def test_centroid_ranking_orders_by_u():
     model = load_model()
-    result = planner.plan(model, CASES[1][1], "TRIPOD", ranking="CENTROID", candidates=6)
+    result = precision.plan(model, CASES[1][1], PlanOptions("TRIPOD", ranking="CENTROID", keep=6))
     u = [c.metrics["u"] for c in result.candidates if c.valid]
     assert u == sorted(u)
 
@@ -78,11 +80,11 @@ def test_centroid_ranking_orders_by_u():
 def test_reach_keys_stay_out_of_the_object():
     model = load_model()
     grasp, surface = CASES[0]
-    cand = planner.plan(model, surface, grasp).best
+    cand = precision.plan(model, surface, grasp).best
     keys, worst = reach_keys(model, surface, cand.angles, cand.open_angles, cand.wrist, cand.approach,
                              cand.standoff, 1, 40)
     assert worst <= 2e-3 and [k.frame for k in keys] == sorted({k.frame for k in keys})
-    assert penetration(model, surface, cand.angles[None], cand.wrist[None])[0] <= planner.PENETRATION_TOL + 1e-4
+    assert penetration(model, surface, cand.angles[None], cand.wrist[None])[0] <= PENETRATION_TOL + 1e-4
 
 
 def test_polish_finds_what_the_search_misses():
@@ -90,7 +92,7 @@ def test_polish_finds_what_the_search_misses():
     # here; the whole-pose polish of its least bad ones does.
     model = load_model()
     surface = Sphere([0.3, 0.05, 0.0], 0.0225)
-    result = planner.plan(model, surface, "FIVE_FINGER")
+    result = precision.plan(model, surface, "FIVE_FINGER")
     assert result.valid, result.reason
     heads, tails, radii = world_capsules(model, result.best)
-    assert sampled_gaps(surface, heads, tails, radii).min() >= -planner.PENETRATION_TOL - 1e-4
+    assert sampled_gaps(surface, heads, tails, radii).min() >= -PENETRATION_TOL - 1e-4

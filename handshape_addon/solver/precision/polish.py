@@ -24,10 +24,12 @@ import math
 
 import numpy as np
 
-from . import planner
-from .geometry_ops import axis_angle, normalize, segment_distance, transform_points
-from .kinematics import SEGMENTS, forward_kinematics, segment_radius
-from .model import DOF_INDEX, DOF_NAMES
+from ..geometry_ops import axis_angle, normalize, segment_distance, transform_points
+from ..kinematics import SEGMENTS, forward_kinematics, segment_radius
+from ..model import DOF_INDEX, DOF_NAMES
+from ..tolerances import GAP_TOL, OPPOSITION_TOL, OVERLAP_TOL, PAD_CONE, PENETRATION_TOL
+from .contacts import GRASPS, contact_frames, contact_segment
+from .validate import OVERLAP_PAIRS, opposition, segment_gaps
 
 FREE_DOFS = [i for i, name in enumerate(DOF_NAMES) if not name.endswith("_dip")]
 # A relaxed, half-open precision preshape (degrees), the centre of the random starts.
@@ -53,8 +55,8 @@ class GraspPenalty:
 
     def __init__(self, model, surface, grasp):
         self.model, self.surface, self.grasp = model, surface, grasp
-        self.digits = planner.GRASPS[grasp]
-        self.contact_idx = [SEGMENTS.index(planner.contact_segment(grasp, d)) for d in self.digits]
+        self.digits = GRASPS[grasp]
+        self.contact_idx = [SEGMENTS.index(contact_segment(grasp, d)) for d in self.digits]
         self.radii = np.array([segment_radius(model, s) for s in SEGMENTS])
         centre = np.asarray(surface.centre_of_mass)
         reach = 0.3 / TRANSLATION_UNIT
@@ -103,23 +105,23 @@ class GraspPenalty:
         pose = forward_kinematics(model, q)
         heads = transform_points(wrist[:, None], np.stack([pose.head(s) for s in SEGMENTS], -2))
         tails = transform_points(wrist[:, None], np.stack([pose.tail(s) for s in SEGMENTS], -2))
-        gaps, nearest = planner.segment_gaps(surface, heads, tails, self.radii)
+        gaps, nearest = segment_gaps(surface, heads, tails, self.radii)
         contact_near = nearest[:, self.contact_idx]
         points, normals = surface.closest(contact_near)
-        total = ((np.maximum(np.abs(gaps[:, self.contact_idx]) - gap_limit, 0.0) / planner.GAP_TOL) ** 2).sum(axis=1)
-        total += ((np.maximum(-gaps - depth_limit, 0.0) / planner.PENETRATION_TOL) ** 2).sum(axis=1)
-        a, b = planner._OVERLAP_PAIRS[:, 0], planner._OVERLAP_PAIRS[:, 1]
+        total = ((np.maximum(np.abs(gaps[:, self.contact_idx]) - gap_limit, 0.0) / GAP_TOL) ** 2).sum(axis=1)
+        total += ((np.maximum(-gaps - depth_limit, 0.0) / PENETRATION_TOL) ** 2).sum(axis=1)
+        a, b = OVERLAP_PAIRS[:, 0], OVERLAP_PAIRS[:, 1]
         overlap = self.radii[a] + self.radii[b] - segment_distance(heads[:, a], tails[:, a], heads[:, b], tails[:, b])
-        total += ((np.maximum(overlap - overlap_limit, 0.0) / planner.OVERLAP_TOL) ** 2).sum(axis=1)
-        opp = planner._opposition(surface, points, normals, wrist)
+        total += ((np.maximum(overlap - overlap_limit, 0.0) / OVERLAP_TOL) ** 2).sum(axis=1)
+        opp = opposition(surface, points, normals, wrist)
         for angle in (opp["thumb_angle"], opp["finger_angle"]):
-            total += (np.maximum(angle - (planner.OPPOSITION_TOL - margin), 0.0) / margin) ** 2
+            total += (np.maximum(angle - (OPPOSITION_TOL - margin), 0.0) / margin) ** 2
         # The validator's pad-side test: the surface seen from the contact axis lies on the pad side.
-        pad_out = np.stack([planner._contact_frames(model, self.grasp, pose, d, 0.5)[1] for d in self.digits], 1)
+        pad_out = np.stack([contact_frames(model, self.grasp, pose, d, 0.5)[1] for d in self.digits], 1)
         pad_out = np.einsum("nij,ndj->ndi", wrist[:, :3, :3], pad_out)
         toward = normalize(points - contact_near)
         pad_angle = np.arccos(np.clip(np.einsum("ndi,ndi->nd", toward, pad_out), -1, 1))
-        total += ((np.maximum(pad_angle - (planner.PAD_CONE - margin), 0.0) / margin) ** 2).sum(axis=1)
+        total += ((np.maximum(pad_angle - (PAD_CONE - margin), 0.0) / margin) ** 2).sum(axis=1)
         for first, second, lo, hi in model.mcp_difference:
             d = q[:, DOF_INDEX[f"{first}_mcp"]] - q[:, DOF_INDEX[f"{second}_mcp"]]
             total += (np.maximum(lo + margin - d, 0.0) / margin) ** 2 + (np.maximum(d - hi + margin, 0.0) / margin) ** 2
@@ -145,7 +147,7 @@ class DeadZonePenalty(GraspPenalty):
     the 70-degree pad cone and the 1 mm overlap within a fraction of a degree and of a
     millimetre); from its result this penalty settles on the nearest pose that is valid."""
 
-    distance_limits = (planner.GAP_TOL - SLACK, planner.PENETRATION_TOL - SLACK, planner.OVERLAP_TOL - SLACK)
+    distance_limits = (GAP_TOL - SLACK, PENETRATION_TOL - SLACK, OVERLAP_TOL - SLACK)
     angle_margin = ANGLE_SLACK
 
 

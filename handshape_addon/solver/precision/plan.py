@@ -1,0 +1,124 @@
+"""The stage sequence of the precision planner, and its fallbacks when the structured search
+finds nothing valid: a polish of the least bad candidates, a dead-zone finish, random starts.
+"""
+from __future__ import annotations
+
+import time
+from collections import Counter
+
+import numpy as np
+
+from ..errors import PlanningError
+from ..model import HandModel
+from ..progress import run, scaled
+from ..surface import proxy_for
+from .contacts import GRASPS
+from .pairs import opposition_pairs
+from .polish import polish_steps, random_start_steps
+from .rank import rank, score
+from .refine import refine
+from .results import RANKINGS, PlanOptions, PlanResult
+from .screen import screen
+from .templates import aperture_limits
+from .validate import evaluate
+
+REFINE_BATCH = 12      # candidates refined and validated at a time, best screened first
+POLISHED = 3           # least bad candidates the polish starts from
+RANDOM_STARTS = 4      # whole-pose minimisations from random starts, the last resort
+SIZE_SLACK = 1e-3      # templates only start the search: a millimetre either side of their widths is fair
+
+
+def options_of(options: PlanOptions | str) -> PlanOptions:
+    """The options themselves, or the default options for a grasp type given by name."""
+    return PlanOptions(grasp=options) if isinstance(options, str) else options
+
+
+def plan(model: HandModel, surface, options: PlanOptions | str = PlanOptions()) -> PlanResult:
+    """Plan a precision grasp of `surface` by the hand `model`; world = wrist @ H."""
+    return run(plan_steps(model, surface, options))
+
+
+def check_size(model: HandModel, grasp, extents):
+    """Refuse an object too large or too small for the grasp type (its principal `extents`,
+    largest first)."""
+    if grasp not in GRASPS:
+        raise PlanningError(f"unknown grasp type {grasp!r}: use {', '.join(GRASPS)}")
+    w_min, w_max = aperture_limits(model, grasp)
+    narrowest, widest = float(extents[-1]), float(extents[0])
+    if narrowest > w_max + SIZE_SLACK:
+        raise PlanningError(f"object too large for a {grasp.lower().replace('_', '-')} grasp: it is "
+                            f"{narrowest * 100:.1f} cm across at its narrowest, this hand spans at most "
+                            f"{w_max * 100:.1f} cm: use a smaller object or a larger hand")
+    if widest < w_min - SIZE_SLACK:
+        raise PlanningError(f"object too small for a {grasp.lower().replace('_', '-')} grasp: it is at most "
+                            f"{widest * 100:.1f} cm across, this grasp needs at least {w_min * 100:.1f} cm: use a "
+                            "larger object or a smaller hand")
+
+
+def plan_steps(model: HandModel, surface, options: PlanOptions | str = PlanOptions()):
+    """`plan` as a solve that yields (fraction, stage) between its pieces (solver/progress.py)."""
+    t0 = time.perf_counter()
+    o = options_of(options)
+    if o.ranking not in RANKINGS:
+        raise PlanningError(f"unknown ranking {o.ranking!r}: use EPSILON or CENTROID")
+    if not (0.0 <= o.friction <= 5.0):
+        raise PlanningError(f"friction {o.friction} is outside 0-5")
+    check_size(model, o.grasp, surface.extents)
+    w_min, w_max = aperture_limits(model, o.grasp)
+    rng = np.random.default_rng(o.seed)
+    yield 0.0, "reading the surface"
+    exact, surface = surface, proxy_for(surface)
+    yield 0.05, "finding opposing points"
+    pairs = opposition_pairs(surface, rng, w_min, w_max)
+    if pairs is None:
+        return PlanResult(o.grasp, [], f"no opposing surface points {w_min * 100:.1f}-{w_max * 100:.1f} cm apart "
+                                       "(normals within 20 degrees of opposite)", time.perf_counter() - t0)
+    yield 0.1, "placing the wrist"
+    cands = screen(model, surface, o.grasp, pairs)
+    if cands is None:
+        return PlanResult(o.grasp, [], "no wrist pose keeps the palm and the other digits out of the object",
+                          time.perf_counter() - t0)
+    evaluated = yield from _search_steps(model, exact, surface, o, cands, rng)
+    yield 0.98, "ranking"
+    score(evaluated, exact, o.friction, o.keep)
+    ranked = rank(evaluated, o.ranking, o.keep)
+    reason = None
+    if not ranked or not ranked[0].valid:
+        counts = Counter(f.split(":")[0] for c in evaluated for f in c.failures)
+        top = ", ".join(f"{k} ({v} of {len(evaluated)})" for k, v in counts.most_common(3))
+        reason = f"no valid grasp; the constraints that failed most: {top}"
+    return PlanResult(o.grasp, ranked, reason, time.perf_counter() - t0, len(evaluated))
+
+
+def _search_steps(model, exact, surface, o: PlanOptions, cands, rng):
+    """Refine and validate the screened candidates, then the fallbacks while nothing is valid;
+    returns every evaluated candidate."""
+    def validated(q, wrist):
+        return evaluate(model, exact, o.grasp, q, wrist, search_surface=surface, scored=o.keep)
+
+    # Anytime: candidates are refined in batches, best screened first, until enough are valid.
+    evaluated = []
+    total = len(cands["q"])
+    for start in range(0, total, REFINE_BATCH):
+        yield 0.2 + 0.5 * start / total, "fitting the fingers"
+        part = {k: v[start:start + REFINE_BATCH] for k, v in cands.items()}
+        evaluated += validated(refine(model, surface, o.grasp, part, exact), part["wrist"])
+        if sum(c.valid for c in evaluated) >= o.keep:
+            break
+    if not any(c.valid for c in evaluated):
+        # The structured search found nothing valid: polish its least bad candidates with a
+        # generic local optimisation of the whole pose, then validate.
+        least_bad = sorted(evaluated, key=lambda c: (len(c.failures), c.metrics["u"]))[:POLISHED]
+        polished = validated(*(yield from scaled(polish_steps(model, surface, o.grasp, least_bad), 0.7, 0.8)))
+        evaluated += polished
+        if not any(c.valid for c in polished):
+            # The polish aims at the middle of every tolerance and so stops short of tight fits
+            # (five pads around a small ball): finish its poses with the dead-zone penalty.
+            finish = polish_steps(model, surface, o.grasp, polished, dead_zone=True)
+            evaluated += validated(*(yield from scaled(finish, 0.8, 0.85)))
+    if not any(c.valid for c in evaluated):
+        # Last resort, as a generic optimiser would: whole-pose minimisations from a few
+        # seeded random starts around a relaxed preshape.
+        starts = random_start_steps(model, surface, o.grasp, rng, RANDOM_STARTS)
+        evaluated += validated(*(yield from scaled(starts, 0.85, 0.98)))
+    return evaluated

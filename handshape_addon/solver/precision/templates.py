@@ -1,0 +1,149 @@
+"""Stage 2: hand templates. An opposition library of hand poses whose thumb pad opposes the
+virtual finger (thesis 4.3) at every width, and the templates picked from it for a pair.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..errors import PlanningError
+from ..geometry_ops import normalize
+from ..ik import thumb_ik
+from ..kinematics import forward_kinematics, segment_radius
+from ..model import DOF_INDEX, DOF_NAMES, FINGERS, HandModel
+from .contacts import GRASPS, LATERAL_S, PAD_S, contact_frames, contact_segment, to_right
+
+FINGER_GRID = {"mcp": np.linspace(-10, 90, 11), "pip": np.linspace(0, 110, 12)}
+LIBRARY_WIDTHS = np.arange(0.004, 0.16, 0.002)
+LIBRARY_OPPOSITION = math.radians(12.0)
+CONE_ANGLES = np.radians([0.0, 6.0, 12.0])
+CONE_AZIMUTHS = np.radians(np.arange(0, 360, 45))
+# Fingers beyond the index flex a little more than it, as they do in a natural reach
+# (the MCP inequalities of thesis 3.2 allow it).
+SYNERGY_MCP = {"index": 0.0, "middle": 4.0, "ring": 8.0, "little": 12.0}
+# Per grasp, abductions (degrees) of the grasping fingers in the opposition library: spread
+# for large objects, converging for small ones. Five fingers also fan out as far as they go
+# (index, ring and little at their limits, the middle straight) to curl around a small ball
+# from all sides, the circular precision grasp: how five pads fit around one of 2 cm. A
+# variant's "widest" (fraction of the hand length) is the widest opposition it is tried at:
+# beyond it the fanned templates would only crowd out the spread ones.
+TEMPLATE_ABDUCTION = {
+    "PINCH": ({"index": 0.0}, {"index": 6.0}),
+    "TRIPOD": ({"index": -3.0, "middle": 0.0}, {"index": 5.0, "middle": -3.0}),
+    "FIVE_FINGER": ({"index": -8.0, "middle": 0.0, "ring": 6.0, "little": 14.0},
+                    {"index": 4.0, "middle": 1.0, "ring": -2.0, "little": -4.0},
+                    {"index": -20.0, "middle": 0.0, "ring": 20.0, "little": 40.0, "widest": 0.3}),
+    "LATERAL": ({"index": 0.0},),
+}
+_LIBRARY_CACHE: dict = {}
+
+
+def aperture_limits(model: HandModel, grasp: str):
+    """(smallest, largest) object width in metres between the thumb and the virtual finger."""
+    lib = opposition_library(model, grasp)
+    return float(lib["width"].min()), float(lib["width"].max())
+
+
+def cone(axis):
+    """Unit directions (K, D, 3): each axis (K, 3) and directions tilted from it by CONE_ANGLES."""
+    helper = np.where(np.abs(axis[:, :1]) < 0.9, [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
+    e1 = normalize(np.cross(axis, helper))
+    e2 = np.cross(axis, e1)
+    dirs = [axis]
+    for a in CONE_ANGLES[1:]:
+        for b in CONE_AZIMUTHS:
+            dirs.append(math.cos(a) * axis + math.sin(a) * (math.cos(b) * e1 + math.sin(b) * e2))
+    return np.stack(dirs, axis=1)
+
+
+def opposition_library(model: HandModel, grasp: str):
+    """Hand poses whose thumb pad opposes the virtual finger (thesis 4.3), over a range of widths.
+
+    Exact opposition is a thin set in joint space (four angular conditions on six
+    flexions), so it is constructed, not sampled: for every finger pose of a grid (MCP and
+    PIP shared by the grasping fingers) and every width, the thumb contact is placed at
+    that width along directions close to the virtual finger's pad normal, and the thumb's
+    analytic IK decides which direction it can face exactly. Cached per model and grasp.
+    """
+    key = (model.source, model.hand_length, model.side, grasp)
+    if key in _LIBRARY_CACHE:
+        return _LIBRARY_CACHE[key]
+    fingers = GRASPS[grasp][1:]
+    mcp, pip = np.meshgrid(np.radians(FINGER_GRID["mcp"]), np.radians(FINGER_GRID["pip"]), indexing="ij")
+    blocks = []
+    for abduction in TEMPLATE_ABDUCTION[grasp]:
+        block = np.zeros((mcp.size, len(DOF_NAMES)))
+        for f in FINGERS:
+            # Idle fingers follow the MCP so that the coupling inequalities hold; the
+            # planner poses them later.
+            block[:, DOF_INDEX[f"{f}_mcp"]] = mcp.ravel() + math.radians(SYNERGY_MCP[f])
+        for f in fingers:
+            block[:, DOF_INDEX[f"{f}_abd"]] = math.radians(abduction[f])
+            block[:, DOF_INDEX[f"{f}_pip"]] = pip.ravel()
+        blocks.append(block)
+    variant = np.repeat(np.arange(len(blocks)), mcp.size)
+    finger_q = model.couple_dip(model.clamp(np.concatenate(blocks)))
+    coupled = model.mcp_inequalities_hold(finger_q)
+    finger_q, variant = finger_q[coupled], variant[coupled]
+    pose = forward_kinematics(model, finger_q)
+    s_mid = LATERAL_S[1] if grasp == "LATERAL" else PAD_S[1]
+    pads, outs = [], []
+    for f in fingers:
+        axis, out = contact_frames(model, grasp, pose, f, s_mid)
+        pads.append(axis + segment_radius(model, contact_segment(grasp, f)) * out)
+        outs.append(out)
+    vf = np.mean(pads, axis=0)                                          # (F, 3)
+    vf_out = normalize(np.mean(outs, axis=0))
+    dirs = cone(vf_out)                                                # (F, D, 3)
+    tilt = np.arccos(np.clip(np.einsum("fdi,fi->fd", dirs, vf_out), -1, 1))
+    widths = LIBRARY_WIDTHS
+    contact = vf[:, None, None] + widths[None, :, None, None] * dirs[:, None]   # (F, W, D, 3)
+    r_t = segment_radius(model, "thumb_distal")
+    target = to_right(model, contact + r_t * dirs[:, None])
+    desired = to_right(model, np.broadcast_to(-dirs[:, None], target.shape))
+    best_err = np.full(target.shape[:-1], np.inf)
+    best_angles = np.zeros(target.shape[:-1] + (5,))
+    for s in PAD_S:
+        angles, reach, within, err = thumb_ik(model, target, desired, s)
+        err = np.where(reach & within, np.maximum(err, tilt[:, None]), np.inf)
+        better = err < best_err
+        best_err = np.where(better, err, best_err)
+        best_angles = np.where(better[..., None], angles, best_angles)
+    d_best = np.argmin(best_err, axis=2)                                # (F, W)
+    take = lambda a: np.take_along_axis(a, d_best[..., None, None] if a.ndim == 4 else d_best[..., None], 2)[:, :, 0]  # noqa: E731
+    err = take(best_err)
+    fi, wi = np.nonzero(err <= LIBRARY_OPPOSITION)
+    if not len(fi):
+        raise PlanningError(f"the hand model {model.source} has no pose where the thumb opposes the "
+                            f"{'index side' if grasp == 'LATERAL' else 'finger pads'}")
+    angles = take(best_angles)[fi, wi]
+    q = finger_q[fi].copy()
+    q[:, [DOF_INDEX[f"thumb_{d}"] for d in ("tr", "tm", "mcp", "tw", "ip")]] = angles
+    direction = take(dirs[:, None].repeat(len(widths), 1))[fi, wi]
+    lib = {"q": q, "thumb_contact": take(contact)[fi, wi], "vf": vf[fi], "axis": -direction,
+           "width": widths[wi], "error": err[fi, wi], "variant": variant[fi],
+           "widest": model.hand_length * np.array([a.get("widest", np.inf) for a in TEMPLATE_ABDUCTION[grasp]])}
+    _LIBRARY_CACHE[key] = lib
+    return lib
+
+
+def templates(model, grasp, widths, per_variant=5):
+    """Library poses for each width (M): the best-opposed ones within a few millimetres of it."""
+    lib = opposition_library(model, grasp)
+    widths = np.asarray(widths, float)
+    close = np.abs(lib["width"][None] - widths[:, None]) <= 0.1 * widths[:, None] + 3e-3
+    variants = np.unique(lib["variant"])
+    share = per_variant
+    picks, oks = [], []
+    # Every abduction variant gets its share (up to its widest), so spread fingers (large
+    # objects), converging and fanned ones (small objects) are all tried.
+    for v in variants:
+        usable = close & (lib["variant"] == v)[None] & (widths <= lib["widest"][v])[:, None]
+        score = np.where(usable, lib["error"][None], np.inf)
+        pick = np.argsort(score, axis=1)[:, :share]
+        picks.append(pick)
+        oks.append(np.isfinite(np.take_along_axis(score, pick, axis=1)))
+    pick, ok = np.concatenate(picks, axis=1), np.concatenate(oks, axis=1)
+    return {"q": lib["q"][pick], "ok": ok, "thumb_contact": lib["thumb_contact"][pick], "vf": lib["vf"][pick],
+            "axis": lib["axis"][pick]}
