@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .geometry_ops import transform_points
+from .geometry_ops import axis_points, transform_points
 from .kinematics import capsules
 from .model import DOF_INDEX
 from .tolerances import PATH_CLEARANCE
@@ -71,7 +71,7 @@ def penetration(model, surface, angles, wrists, samples=5):
     """Deepest skin penetration (metres, >= 0) of each pose (N,)."""
     heads, tails, radii = capsules(model, angles)
     t = np.linspace(0, 1, samples)
-    pts = heads[..., None, :] + (tails - heads)[..., None, :] * t[:, None]
+    pts = axis_points(heads, tails, t)
     world = transform_points(wrists[:, None, None], pts)
     gap = surface.sdf(world).min(axis=-1) - radii
     return np.maximum(0.0, -gap.min(axis=-1))

@@ -56,3 +56,8 @@ def segment_distance(p1, q1, p2, q2):
 def transform_points(matrix, points):
     """Apply (..., 4, 4) transforms to points (..., 3)."""
     return np.einsum("...ij,...j->...i", matrix[..., :3, :3], points) + matrix[..., :3, 3]
+
+
+def axis_points(heads, tails, t):
+    """Points along capsule axes: (..., 3) heads and tails at fractions t (T,) -> (..., T, 3)."""
+    return heads[..., None, :] + (tails - heads)[..., None, :] * t[:, None]

@@ -183,11 +183,8 @@ class _Reader:
                     self.check_no_unknown_keys(x, here + (i,))
 
 
-def load_model(path=None, hand_length=None, side="RIGHT") -> HandModel:
-    """Read and check a hand model file, scaled to `hand_length` metres, for one side."""
-    path = Path(path) if path else DEFAULT_RIG_FILE
-    if side not in SIDES:
-        raise ValueError(f"unknown side {side!r}: use one of {', '.join(SIDES)}")
+def _parse(path):
+    """The TOML table of a hand model file, or a ModelError that says why it is unusable."""
     try:
         if path.is_file() and path.stat().st_size > MAX_FILE_BYTES:
             raise ModelError(path, None, MISSING, f"the file is {path.stat().st_size} bytes: a hand model is "
@@ -198,70 +195,82 @@ def load_model(path=None, hand_length=None, side="RIGHT") -> HandModel:
     except (OSError, UnicodeDecodeError) as exc:
         raise ModelError(path, None, MISSING, f"cannot read the hand model file ({exc})") from None
     try:
-        data = tomllib.loads(text)
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ModelError(path, None, MISSING, f"not valid TOML ({exc})") from None
     except RecursionError:
         raise ModelError(path, None, MISSING, "not valid TOML (arrays or tables nested too deeply)") from None
-    r = _Reader(path, data)
 
+
+def _read_hand_lengths(r, hand_length):
+    """(hand length in metres, the file's reference length it scales from)."""
     lo, hi = HAND_LENGTH_RANGE
     lengths_in_range = f"expected a hand length of {lo:.2f}-{hi:.2f} m"
     reference = r.number("hand.reference_length", positive=True)
     if not lo <= reference <= hi:
-        raise ModelError(path, "hand.reference_length", reference, lengths_in_range)
+        raise ModelError(r.path, "hand.reference_length", reference, lengths_in_range)
     default = r.number("hand.default_length", positive=True)
     if not lo <= default <= hi:
-        raise ModelError(path, "hand.default_length", default, lengths_in_range)
+        raise ModelError(r.path, "hand.default_length", default, lengths_in_range)
     hand_length = default if hand_length is None else float(hand_length)
     if not (math.isfinite(hand_length) and lo <= hand_length <= hi):
         raise ValueError(f"hand length {hand_length!r} m is outside {lo:.2f}-{hi:.2f} m")
-    hl = hand_length
-    radius_scale = 1e-3 * hl / reference
-    # Positions and lengths are fractions of the hand length, radii millimetres of flesh:
-    # beyond these bounds a value is a mistake, not a hand.
-    frac, mm = 1.0, 50.0
-    palm = r.number("hand.palm_half_thickness_mm", positive=True, at_most=mm) * radius_scale
+    return hand_length, reference
 
+
+# Positions and lengths are fractions of the hand length, radii millimetres of flesh: beyond
+# these bounds a value is a mistake, not a hand.
+_MAX_FRACTION, _MAX_RADIUS_MM = 1.0, 50.0
+
+
+def _read_fingers(r, hl, radius_scale, palm):
     fingers = {}
     for f in FINGERS:
         k = f"fingers.{f}"
-        base = np.array(r.vector(f"{k}.metacarpal_base", 3, at_most=frac)) * hl
-        mcp = np.array(r.vector(f"{k}.mcp", 3, at_most=frac)) * hl
+        base = np.array(r.vector(f"{k}.metacarpal_base", 3, at_most=_MAX_FRACTION)) * hl
+        mcp = np.array(r.vector(f"{k}.mcp", 3, at_most=_MAX_FRACTION)) * hl
         if np.linalg.norm(mcp - base) < 1e-3 * hl:
-            raise ModelError(path, f"{k}.mcp", r._get(f"{k}.mcp"), "must lie away from metacarpal_base")
-        lengths = tuple(r.number(f"{k}.{s}", positive=True, at_most=frac) * hl
+            raise ModelError(r.path, f"{k}.mcp", r._get(f"{k}.mcp"), "must lie away from metacarpal_base")
+        lengths = tuple(r.number(f"{k}.{s}", positive=True, at_most=_MAX_FRACTION) * hl
                         for s in ("proximal", "middle", "distal"))
-        radii = tuple(x * radius_scale for x in r.vector(f"{k}.radius_mm", 3, positive=True, at_most=mm))
+        radii = tuple(x * radius_scale for x in r.vector(f"{k}.radius_mm", 3, positive=True, at_most=_MAX_RADIUS_MM))
         fingers[f] = FingerModel(f, base, mcp, lengths, (palm,) + radii)
+    return fingers
 
+
+def _read_thumb(r, hl, radius_scale):
     thumb = ThumbModel(
-        cmc=np.array(r.vector("thumb.cmc", 3, at_most=frac)) * hl,
+        cmc=np.array(r.vector("thumb.cmc", 3, at_most=_MAX_FRACTION)) * hl,
         base_rotation=rotation_xyz(r.vector("thumb.base_rotation_deg", 3, at_most=180.0)),
-        tr_offset=r.number("thumb.tr_offset", nonnegative=True, at_most=frac) * hl,
-        lengths=tuple(r.number(f"thumb.{s}", positive=True, at_most=frac) * hl
+        tr_offset=r.number("thumb.tr_offset", nonnegative=True, at_most=_MAX_FRACTION) * hl,
+        lengths=tuple(r.number(f"thumb.{s}", positive=True, at_most=_MAX_FRACTION) * hl
                       for s in ("metacarpal", "proximal", "distal")),
-        radii=tuple(x * radius_scale for x in r.vector("thumb.radius_mm", 3, positive=True, at_most=mm)),
+        radii=tuple(x * radius_scale for x in r.vector("thumb.radius_mm", 3, positive=True, at_most=_MAX_RADIUS_MM)),
     )
     if thumb.tr_offset > 0:
-        raise ModelError(path, "thumb.tr_offset", r._get("thumb.tr_offset"),
+        raise ModelError(r.path, "thumb.tr_offset", r._get("thumb.tr_offset"),
                          "the rig puts the TR and TM axes through the CMC: use 0 and move thumb.cmc instead")
+    return thumb
 
+
+def _read_limits(r):
     limits = np.empty((len(DOF_NAMES), 2))
     for i, dof in enumerate(DOF_NAMES):
         a, b = r.vector(f"limits.{dof}", 2)
         if a > b:
-            raise ModelError(path, f"limits.{dof}", [a, b], "minimum is greater than maximum")
+            raise ModelError(r.path, f"limits.{dof}", [a, b], "minimum is greater than maximum")
         if a < -180 or b > 180:
-            raise ModelError(path, f"limits.{dof}", [a, b], "limits must lie within -180..180 degrees")
+            raise ModelError(r.path, f"limits.{dof}", [a, b], "limits must lie within -180..180 degrees")
         if dof.endswith("_pip") and a < 0:
             # The finger IK relies on the reach shrinking as the PIP flexes from 0.
-            raise ModelError(path, f"limits.{dof}", [a, b], "a PIP cannot hyperextend: the minimum must be >= 0")
+            raise ModelError(r.path, f"limits.{dof}", [a, b], "a PIP cannot hyperextend: the minimum must be >= 0")
         limits[i] = np.radians([a, b])
+    return limits
 
-    dip_per_pip = r.number("coupling.dip_per_pip", nonnegative=True)
-    if dip_per_pip > 1.5:
-        raise ModelError(path, "coupling.dip_per_pip", dip_per_pip, "expected a ratio between 0 and 1.5")
+
+def _read_mcp_inequalities(r):
+    """The thesis's MCP inequalities: one (first, second, lower, upper) per pair of neighbours."""
+    path = r.path
     inequalities = []
     neighbours = list(itertools.pairwise(FINGERS))
     entries = r.table_list("coupling.mcp_difference")
@@ -283,10 +292,27 @@ def load_model(path=None, hand_length=None, side="RIGHT") -> HandModel:
     if len(inequalities) != len(neighbours):
         missing = [f"[{a}, {b}]" for a, b in neighbours if not any((a, b) == (x, y) for x, y, _, _ in inequalities)]
         raise ModelError(path, "coupling.mcp_difference", entries, f"missing the pairs {', '.join(missing)}")
-    r.check_no_unknown_keys()
+    return tuple(inequalities)
 
+
+def load_model(path=None, hand_length=None, side="RIGHT") -> HandModel:
+    """Read and check a hand model file, scaled to `hand_length` metres, for one side."""
+    path = Path(path) if path else DEFAULT_RIG_FILE
+    if side not in SIDES:
+        raise ValueError(f"unknown side {side!r}: use one of {', '.join(SIDES)}")
+    r = _Reader(path, _parse(path))
+    hl, reference = _read_hand_lengths(r, hand_length)
+    radius_scale = 1e-3 * hl / reference
+    palm = r.number("hand.palm_half_thickness_mm", positive=True, at_most=_MAX_RADIUS_MM) * radius_scale
+    fingers = _read_fingers(r, hl, radius_scale, palm)
+    thumb = _read_thumb(r, hl, radius_scale)
+    limits = _read_limits(r)
+    dip_per_pip = r.number("coupling.dip_per_pip", nonnegative=True)
+    if dip_per_pip > 1.5:
+        raise ModelError(path, "coupling.dip_per_pip", dip_per_pip, "expected a ratio between 0 and 1.5")
+    inequalities = _read_mcp_inequalities(r)
+    r.check_no_unknown_keys()
     return HandModel(
         source=str(path), hand_length=hl, side=side, fingers=fingers, thumb=thumb,
-        palm_half_thickness=palm, limits=limits, dip_per_pip=dip_per_pip,
-        mcp_difference=tuple(inequalities),
+        palm_half_thickness=palm, limits=limits, dip_per_pip=dip_per_pip, mcp_difference=inequalities,
     )

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import WrapError
-from .geometry_ops import normalize, segment_distance
+from .geometry_ops import axis_points, normalize, segment_distance
 from .kinematics import SEGMENTS, capsules, digit_world_segments, segment_radius
 from .model import DOF_INDEX, DOF_NAMES, FINGERS, HandModel
 from .progress import run, scaled
@@ -55,7 +55,7 @@ class SurfaceQuery:
 
     def gaps(self, heads, tails, radii):
         t = np.linspace(0, 1, SAMPLES)
-        pts = heads[..., None, :] + (tails - heads)[..., None, :] * t[:, None]
+        pts = axis_points(heads, tails, t)
         return self.surface.sdf(pts).min(axis=-1) - radii
 
 

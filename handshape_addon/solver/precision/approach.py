@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from ..geometry_ops import normalize, transform_points
+from ..geometry_ops import axis_points, normalize, transform_points
 from ..kinematics import HandPose, forward_kinematics, pose_capsules
 from ..model import DOF_INDEX
 from ..tolerances import PENETRATION_TOL
@@ -54,7 +54,7 @@ def approach_paths(model, surface, grasp, q, wrist, closed_frames=None):
     directions_h = normalize(np.array([[0.0, 1.0, 0.0], [0.7, 1.0, 0.0], [1.0, 0.4, 0.0], [1.0, 0.0, 0.0]]))
     steps = np.linspace(0.0, 1.0, 6)
     t = np.linspace(0, 1, 4)
-    axis_pts = heads[..., None, :] + (tails - heads)[..., None, :] * t[:, None]          # (N, F, S, 4, 3)
+    axis_pts = axis_points(heads, tails, t)          # (N, F, S, 4, 3)
     local = transform_points(wrist[:, None, None, None], axis_pts)
     ok = np.zeros(n, bool)
     best_dir = np.zeros((n, 3))

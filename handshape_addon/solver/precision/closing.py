@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from ..geometry_ops import normalize, segment_distance
+from ..geometry_ops import axis_points, normalize, segment_distance
 from ..kinematics import digit_frames, digit_world_segments, segment_length, segment_radius
 from ..model import DOF_INDEX, FINGERS
 from ..tolerances import OVERLAP_TOL, PAD_CONE
@@ -143,7 +143,7 @@ def place_idle_fingers(model, surface, grasp, q, wrist):
         trial = model.couple_dip(model.clamp(trial))
         heads, tails = digit_world_segments(model, finger, trial, wrist)          # (P, N, 3, 3)
         s = np.linspace(0, 1, 7)
-        pts = heads[..., None, :] + (tails - heads)[..., None, :] * s[:, None]
+        pts = axis_points(heads, tails, s)
         clear = (surface.sdf(pts).min(axis=-1) - radii).min(axis=-1) > CLEARANCE     # (P, N)
         dist = segment_distance(heads[..., :, None, :], tails[..., :, None, :], nh[:, None], nt[:, None])
         clear &= (radii[:, None] + n_r[None] - dist).max(axis=(-1, -2)) <= OVERLAP_TOL

@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from ..geometry_ops import transform_points
+from ..geometry_ops import axis_points, transform_points
 from ..ik import finger_ik, thumb_ik
 from ..kinematics import digit_frames, segment_length, segment_radius
 from ..model import DOF_INDEX
@@ -131,7 +131,7 @@ def contact_axis_points(model, grasp, q, wrist, digit):
     f = digit_frames(model, seg.split("_")[0], q)[seg]
     head = f[:, :3, 3]
     tail = head + segment_length(model, seg) * f[:, :3, 0]
-    pts = head[:, None] + (tail - head)[:, None] * AXIS_T[:, None]
+    pts = axis_points(head, tail, AXIS_T)
     return transform_points(wrist[:, None], pts), segment_radius(model, seg)
 
 
@@ -208,7 +208,7 @@ def settle_finger(model, surface, q, wrist, finger, span=math.radians(8), steps=
         w = wrist[:, None] @ digit_frames(model, finger, trial)[seg]
         heads = w[..., :3, 3]
         tails = heads + length * w[..., :3, 0]
-        pts = heads[..., None, :] + (tails - heads)[..., None, :] * AXIS_T[:, None]
+        pts = axis_points(heads, tails, AXIS_T)
         return measure.sdf(pts).min(axis=-1) - radius
 
     def bisect(measure, lo, hi, steps):

@@ -56,8 +56,7 @@ def screen(model, surface, grasp, pairs):
         pts = pts.reshape(len(rows), -1, 3)
         local, r_c = np.nonzero(wrist_out[rows])
         n_c = rows[local]
-        # einsum, not a batched matrix product: the same rounding whatever the batch; one
-        # output coordinate at a time (the same sums, in a faster loop).
+        # einsum, not a batched matrix product: the same rounding whatever the batch.
         r_sel, p_sel = rot[n_c, r_c], pts[local]
         world = np.stack([np.einsum("cj,ckj->ck", r_sel[:, i], p_sel) for i in range(3)], -1)
         world += trans[n_c, r_c][:, None]                                      # (C, S' * 3, 3)

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from ..geometry_ops import normalize, segment_distance, transform_points
+from ..geometry_ops import axis_points, normalize, segment_distance, transform_points
 from ..kinematics import SEGMENTS, forward_kinematics, pose_capsules
 from ..tolerances import GAP_TOL, OPPOSITION_TOL, OVERLAP_TOL, PAD_CONE, PENETRATION_TOL
 from .approach import approach_paths
@@ -43,7 +43,7 @@ def segment_gaps(surface, heads, tails, radii, samples=SAMPLES_PER_SEGMENT):
     neighbours (sdf is smooth there except at object edges, where the samples bound it).
     """
     t = np.linspace(0, 1, samples)
-    pts = heads[..., None, :] + (tails - heads)[..., None, :] * t[:, None]
+    pts = axis_points(heads, tails, t)
     d = surface.sdf(pts)
     k = np.clip(np.argmin(d, axis=-1), 1, samples - 2)
     take = lambda a, i: np.take_along_axis(a, i[..., None], -1)[..., 0]  # noqa: E731
@@ -70,7 +70,7 @@ def validation_gaps(surface, heads, tails, radii, contact_idx):
     if getattr(surface, "kind", None) != "MESH" or not getattr(surface, "closed", False):
         return segment_gaps(surface, heads, tails, radii)
     t = np.linspace(0, 1, SAMPLES_PER_SEGMENT)
-    pts = heads[..., None, :] + (tails - heads)[..., None, :] * t[:, None]         # (N, S, T, 3)
+    pts = axis_points(heads, tails, t)         # (N, S, T, 3)
     lo, hi = (np.asarray(b, float) for b in surface.bounds)
     to_box = np.linalg.norm(np.maximum(np.maximum(lo - pts, pts - hi), 0.0), axis=-1).min(axis=-1)
     # Every axis point is within half a sample step of a sample, and the distance is 1-Lipschitz.

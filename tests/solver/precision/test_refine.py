@@ -1,0 +1,30 @@
+"""Stage 4: refinement brings each contact skin onto the surface within the gap tolerance."""
+import numpy as np
+import pytest
+
+from handshape_addon.solver import load_model
+from handshape_addon.solver.precision.contacts import contact_segment
+from handshape_addon.solver.precision.pairs import opposition_pairs
+from handshape_addon.solver.precision.refine import refine
+from handshape_addon.solver.precision.screen import screen
+from handshape_addon.solver.precision.validate import segment_gaps
+from handshape_addon.solver.kinematics import digit_world_segments, segment_radius
+from handshape_addon.solver.surface import Box, Sphere
+from handshape_addon.solver.tolerances import GAP_TOL
+
+
+@pytest.mark.parametrize("grasp, surface", [("PINCH", Box([0.3, 0.05, 0.0], np.eye(3), [0.04, 0.06, 0.08])),
+                                            ("TRIPOD", Sphere([0.3, 0.05, 0.0], 0.0225))])
+def test_refined_contact_skins_touch_the_surface(grasp, surface):
+    model = load_model()
+    pairs = opposition_pairs(surface, np.random.default_rng(0), 0.01, 0.1)
+    cands = screen(model, surface, grasp, pairs)
+    q = refine(model, surface, grasp, cands, surface)
+    assert model.within_limits(q).all()
+    touching = np.zeros(len(q), bool)
+    for digit in ("thumb", "index"):
+        seg = contact_segment(grasp, digit)
+        heads, tails = digit_world_segments(model, digit, q, cands["wrist"], [seg])
+        gap, _ = segment_gaps(surface, heads[:, 0], tails[:, 0], segment_radius(model, seg))
+        touching = (touching if digit == "index" else True) & (np.abs(gap) <= GAP_TOL)
+    assert touching.mean() >= 0.5  # most candidates end with both pads on the surface

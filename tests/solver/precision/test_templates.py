@@ -1,0 +1,37 @@
+"""Stage 2: the opposition library really opposes the thumb pad to the virtual finger."""
+import math
+
+import numpy as np
+import pytest
+
+from handshape_addon.solver import forward_kinematics, load_model
+from handshape_addon.solver.precision import GRASPS, aperture_limits
+from handshape_addon.solver.precision.contacts import contact_frames
+from handshape_addon.solver.precision.templates import LIBRARY_OPPOSITION, opposition_library, templates
+
+
+@pytest.mark.parametrize("side", ["RIGHT", "LEFT"])
+@pytest.mark.parametrize("grasp", sorted(GRASPS))
+def test_library_thumb_pads_face_along_the_opposition_axis(grasp, side):
+    model = load_model(side=side)
+    lib = opposition_library(model, grasp)
+    assert model.within_limits(lib["q"]).all()
+    pick = np.linspace(0, len(lib["q"]) - 1, 25).astype(int)
+    pose = forward_kinematics(model, lib["q"][pick])
+    _, thumb_out = contact_frames(model, grasp, pose, "thumb", 0.5)
+    # The thumb pad faces the virtual finger: its outward pad direction along the axis toward it.
+    angle = np.degrees(np.arccos(np.clip(np.einsum("ni,ni->n", thumb_out, lib["axis"][pick]), -1, 1)))
+    assert np.all(angle <= math.degrees(LIBRARY_OPPOSITION) + 45.0)  # the pad spans a range of fractions
+    assert np.all(lib["error"] <= LIBRARY_OPPOSITION)
+    lo, hi = aperture_limits(model, grasp)
+    assert 0 < lo < hi < 0.16
+
+
+def test_templates_are_near_the_asked_width():
+    model = load_model()
+    lib = opposition_library(model, "TRIPOD")
+    tpl = templates(model, "TRIPOD", [0.04])
+    assert tpl["ok"].any()
+    picked = tpl["q"][0][tpl["ok"][0]]
+    widths = [lib["width"][np.flatnonzero((lib["q"] == q).all(axis=1))[0]] for q in picked]
+    assert np.all(np.abs(np.array(widths) - 0.04) <= 0.1 * 0.04 + 3e-3)
