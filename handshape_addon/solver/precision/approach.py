@@ -13,7 +13,9 @@ from ..model import DOF_INDEX
 from ..tolerances import PENETRATION_TOL
 from .contacts import GRASPS, contact_frames
 
-OPEN_FRACTIONS = (0.35, 0.6, 1.0)
+OPEN_FRACTIONS = (0.35, 0.6, 1.0)   # how far the grasping digits open, tried in turn
+# The reach ends this far behind the grasp: clear of the object whatever its size.
+STANDOFF_SCALE, STANDOFF_MARGIN = 0.6, 0.03
 
 
 def open_pose(model, grasp, q, fraction):
@@ -36,7 +38,7 @@ def approach_paths(model, surface, grasp, q, wrist, closed_frames=None):
     Returns (open angles (N, n_dof), approach directions (N, 3), stand-off distance, ok (N,)).
     """
     n = len(q)
-    standoff = 0.6 * surface.torque_scale + 0.03
+    standoff = STANDOFF_SCALE * surface.torque_scale + STANDOFF_MARGIN
     digits = GRASPS[grasp]
     opened = np.stack([open_pose(model, grasp, q, f) for f in OPEN_FRACTIONS], axis=1)   # (N, F, n_dof)
     pose = forward_kinematics(model, opened)

@@ -12,7 +12,9 @@ from ..kinematics import SEGMENTS, capsules
 from .contacts import GRASPS, SEGMENT_DIGIT, contact_segment
 from .templates import templates
 
-ROLLS = 10
+ROLLS = 10              # sampled rolls about each opposition axis
+ROLLS_PER_PAIR = 4      # screened wrists kept per pair, so that the candidates differ
+SCREEN_DEPTH = 1.5e-3   # the screen samples coarsely: it keeps poses up to this deep, validation decides
 SCREENED = 32
 
 
@@ -62,11 +64,11 @@ def screen(model, surface, grasp, pairs):
         world += trans[n_c, r_c][:, None]                                      # (C, S' * 3, 3)
         gap = surface.sdf(world).reshape(len(n_c), -1, len(t)).min(axis=-1) - radii[looked]
         clearance = gap.min(axis=-1)
-        keep = clearance > -1.5e-3
+        keep = clearance > -SCREEN_DEPTH
         n_k, r_k, c_k = n_c[keep], r_c[keep], clearance[keep]
         for o in np.lexsort((-c_k, m_idx[n_k])):
             pair = m_idx[n_k[o]]
-            if per_pair[pair] < 4:
+            if per_pair[pair] < ROLLS_PER_PAIR:
                 chosen_n.append(n_k[o])
                 chosen_r.append(r_k[o])
                 per_pair[pair] += 1
