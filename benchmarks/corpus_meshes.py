@@ -53,7 +53,7 @@ def _make_object(name, verts, faces, modifiers, size):
     for kind, settings in modifiers:
         mod = obj.modifiers.new(kind.title(), kind)
         for key, value in settings.items():
-            if key == "texture":
+            if key == "texture":  # given as the noise scale of a Clouds texture of its own
                 value = bpy.data.textures.new(f"{name} noise", "CLOUDS")
                 value.noise_scale = settings["texture"]
             setattr(mod, key, value)

@@ -28,6 +28,11 @@ from blender_helpers import scene_state  # noqa: E402
 from handshape_addon import api as hs  # noqa: E402
 from handshape_addon.solver import DOF_NAMES, load_model  # noqa: E402
 
+try:
+    from handshape_addon.errors import HandshapeError  # noqa: E402
+except ImportError:  # the layout before the errors module
+    from handshape_addon.api import HandshapeError  # noqa: E402
+
 CASES = {c.name: c for c in corpus_meshes.cases()}
 SKIN_TESSELLATION = 0.25e-3
 # One mesh per family and the grasp it is planned with; xfail: what fails there today.
@@ -66,9 +71,7 @@ def planned(name, grasp, hand, obj):
     if (name, grasp) not in _plans:
         try:
             _plans[name, grasp] = hs.plan(hand, obj, grasp=grasp)
-        except Exception as exc:  # a refusal (HandshapeError, wherever it lives) is a result too
-            if type(exc).__name__ != "HandshapeError":
-                raise
+        except HandshapeError as exc:  # a refusal is a result too
             _plans[name, grasp] = exc
     return _plans[name, grasp]
 
@@ -266,7 +269,7 @@ def test_valid_precision_grasp_meets_the_target(family):
     before = scene_state()
     result = planned(name, grasp, hand, obj)
     assert scene_state() == before  # planning, refused or not, writes nothing
-    if isinstance(result, Exception) or not result.valid:
+    if isinstance(result, HandshapeError) or not result.valid:
         return
     pose(hand, result.best)
     side = "R" if hand.handshape.side == "RIGHT" else "L"
@@ -280,7 +283,7 @@ def test_precision_grasp_is_found(family):
     name, grasp = GRASPED[family]
     hand, obj, _ = build(name)
     result = planned(name, grasp, hand, obj)
-    assert not isinstance(result, Exception), str(result)
+    assert not isinstance(result, HandshapeError), str(result)
     assert result.valid, result.reason
 
 
@@ -301,9 +304,7 @@ def wrapped(family):
 def test_wrap_skin_stays_out(family):
     try:
         hand, _, solid, _, _ = wrapped(family)
-    except Exception as exc:  # a refusal leaves nothing posed to measure
-        if type(exc).__name__ != "HandshapeError":
-            raise
+    except HandshapeError:  # a refusal leaves nothing posed to measure
         return
     assert not measure.posed_check(hand, solid, [], 0.5e-3)["deep"]
 
