@@ -159,7 +159,7 @@ class Baseline(GraspPenalty):
             if best_f < FEASIBLE:
                 break
         q, wrist = self.decode(best_x[None])
-        candidate = evaluate(self.model, self.surface, self.grasp, q, wrist)[0]
+        candidate = evaluate(self.model, self.surface, self.grasp, q, wrist, MU)[0]
         return candidate, best_f, iterations
 
 

@@ -10,9 +10,14 @@ import math
 GAP_TOL = 1e-3                       # a contacting segment's skin is within 1 mm of the surface
 PENETRATION_TOL = 1e-3               # no segment or the palm deeper than 1 mm
 OVERLAP_TOL = 1e-3                   # skins of two digits overlap by at most 1 mm
-OPPOSITION_TOL = math.radians(20.0)  # thumb against the virtual finger, after Iberall (thesis 4.3)
+OPPOSITION_CAP = math.radians(30.0)  # the opposition limit never exceeds this, whatever the friction
 PAD_CONE = math.radians(70.0)        # the object lies on the pad side, not the nail or the tip
-PAIR_NORMAL_TOL = math.radians(20.0) # opposition pairs: normals this close to opposite
+
+
+def opposition_limit(friction):
+    """How far the thumb may be from opposing the virtual finger (thesis 4.3, after Iberall):
+    the friction cone's half-angle atan(mu), what friction holds, capped at OPPOSITION_CAP."""
+    return min(math.atan(friction), OPPOSITION_CAP)
 
 # -- wrap (SPEC 4) -----------------------------------------------------------------------------
 WRAP_CONTACT_TOL = 1e-3              # a phalanx within 1 mm of the surface touches it

@@ -495,8 +495,8 @@ CASES = [
     Case("calculate/bone deleted", "calculate", delete_bone, "ERROR", DELETED),
     Case("calculate/scaled", "calculate", scale_non_uniformly, "ERROR", SCALED),
     Case("calculate/no valid grasp", "calculate", tetrahedron, "WARNING",
-         "No valid tripod grasp of 'Tetra': no opposing surface points {TRIPOD_min}-{TRIPOD_max} cm apart (normals "
-         "within 20 degrees of opposite). The hand and its stored grasp were left as they were: try another grasp "
+         "No valid tripod grasp of 'Tetra': no opposing surface points {TRIPOD_min}-{TRIPOD_max} cm apart (their "
+         "line within 26.6 degrees of both inward normals, the friction cones at friction 0.5). The hand and its stored grasp were left as they were: try another grasp "
          "type, a higher friction or another placement of the object", {"grasp": "TRIPOD"}),
     # Wrap
     Case("wrap/no hand", "wrap", no_hand, "POLL", NO_HAND),

@@ -1,4 +1,9 @@
 """Stage 1: opposition pairs on the object, the two virtual fingers of Iberall (thesis 4.3).
+
+A pair is two points of the grasped surface whose joining line lies inside both friction cones
+(Nguyen 1988): squeezed together they hold by friction, whatever the line crosses in between
+(a hollow shell's cavity, the hole of a ring). Each sample is a thumb contact with its best
+partner, the other sample whose line is closest to both inward normals.
 """
 from __future__ import annotations
 
@@ -6,33 +11,51 @@ import math
 
 import numpy as np
 
-from ..tolerances import PAIR_NORMAL_TOL
+PAIRS = 24             # pairs handed to the screen
+PAIR_SAMPLES = 384     # surface samples the pairs are made of (area-weighted)
+PAIR_SPACING = 0.15    # chosen pairs' thumb contacts lie this many torque scales apart
+WIDTH_SLACK = 1e-3     # templates only start the search: a millimetre either side of their widths
+_ROWS = 96             # thumb samples measured against all others at a time
 
-PAIRS = 24
+
+def _best_partners(points, normals, w_min, w_max, cos_cone):
+    """Per sample: the partner whose line makes the smallest worse angle with both inward
+    normals, inside the cones and the widths (-1: none), and that angle's cosine."""
+    n = len(points)
+    partner, quality = np.full(n, -1), np.full(n, -np.inf)
+    for start in range(0, n, _ROWS):
+        rows = slice(start, start + _ROWS)
+        d = points[None] - points[rows, None]                                     # (R, N, 3)
+        width = np.linalg.norm(d, axis=-1)
+        u = d / np.maximum(width, 1e-12)[..., None]
+        at_thumb = -np.einsum("rnk,rk->rn", u, normals[rows])                    # u along -n_thumb
+        at_other = np.einsum("rnk,nk->rn", u, normals)                            # -u along -n_other
+        worse = np.minimum(at_thumb, at_other)
+        ok = (worse >= cos_cone) & (width >= w_min - WIDTH_SLACK) & (width <= w_max + WIDTH_SLACK)
+        worse = np.where(ok, worse, -np.inf)
+        best = np.argmax(worse, axis=1)
+        partner[rows] = np.where(np.isfinite(worse.max(axis=1)), best, -1)
+        quality[rows] = worse.max(axis=1)
+    return partner, quality
 
 
-def opposition_pairs(surface, rng, w_min, w_max, samples=96):
-    points, normals = surface.sample(samples, rng)
-    exits = surface.exit_point(points, -normals)
-    ok = np.isfinite(exits).all(axis=1)
+def opposition_pairs(surface, rng, w_min, w_max, cone_half_angle):
+    """Up to PAIRS opposition pairs spread over the surface, central ones first; None if none."""
+    points, normals = surface.sample(PAIR_SAMPLES, rng)
+    partner, _ = _best_partners(points, normals, w_min, w_max, math.cos(cone_half_angle))
+    ok = partner >= 0
     if not ok.any():
         return None
-    points, normals, exits = points[ok], normals[ok], exits[ok]
-    _, exit_normals = surface.closest(exits)
-    width = np.linalg.norm(exits - points, axis=1)
-    opposed = np.einsum("ij,ij->i", exit_normals, -normals) >= math.cos(PAIR_NORMAL_TOL)
-    ok = opposed & (width >= w_min - 1e-3) & (width <= w_max + 1e-3)
-    if not ok.any():
-        return None
-    points, normals, exits, exit_normals, width = points[ok], normals[ok], exits[ok], exit_normals[ok], width[ok]
+    thumb, thumb_normal = points[ok], normals[ok]
+    other, other_normal = points[partner[ok]], normals[partner[ok]]
+    width = np.linalg.norm(other - thumb, axis=1)
     # Pairs whose chord passes near the centre of mass give small u: try them first, but
     # keep them apart so the candidates differ.
-    mid = (points + exits) / 2
-    score = np.linalg.norm(mid - surface.centre_of_mass, axis=1)
+    score = np.linalg.norm((thumb + other) / 2 - surface.centre_of_mass, axis=1)
     chosen = []
     # Half the pairs by centrality, half in sampling order (spread over the surface), so
     # grasps near edges and ends are tried when central chords are blocked.
-    apart = (np.linalg.norm(points[:, None] - points[None], axis=-1) > 0.15 * surface.torque_scale).tolist()
+    apart = (np.linalg.norm(thumb[:, None] - thumb[None], axis=-1) > PAIR_SPACING * surface.torque_scale).tolist()
     for order, quota in ((np.argsort(score), PAIRS // 2), (np.arange(len(score)), PAIRS)):
         for i in order.tolist():
             if len(chosen) >= quota:
@@ -43,5 +66,5 @@ def opposition_pairs(surface, rng, w_min, w_max, samples=96):
     # The object's long axis (principal direction of its surface samples).
     centred = points - points.mean(axis=0)
     long_axis = np.linalg.eigh(centred.T @ centred)[1][:, -1]
-    return {"thumb": points[c], "thumb_normal": normals[c], "other": exits[c], "other_normal": exit_normals[c],
+    return {"thumb": thumb[c], "thumb_normal": thumb_normal[c], "other": other[c], "other_normal": other_normal[c],
             "width": width[c], "long_axis": long_axis}

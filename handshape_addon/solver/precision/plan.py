@@ -3,6 +3,7 @@ finds nothing valid: a polish of the least bad candidates, a dead-zone finish, r
 """
 from __future__ import annotations
 
+import math
 import time
 from collections import Counter
 
@@ -12,6 +13,7 @@ from ..errors import PlanningError
 from ..model import HandModel
 from ..progress import run, scaled
 from ..surface import proxy_for
+from ..tolerances import opposition_limit
 from .contacts import GRASPS
 from .pairs import opposition_pairs
 from .polish import polish_steps, random_start_steps
@@ -69,10 +71,12 @@ def plan_steps(model: HandModel, surface, options: PlanOptions | str = PlanOptio
     yield 0.0, "reading the surface"
     exact, surface = surface, proxy_for(surface)
     yield 0.05, "finding opposing points"
-    pairs = opposition_pairs(surface, rng, w_min, w_max)
+    pairs = opposition_pairs(surface, rng, w_min, w_max, opposition_limit(o.friction))
     if pairs is None:
+        cone = math.degrees(opposition_limit(o.friction))
         return PlanResult(o.grasp, [], f"no opposing surface points {w_min * 100:.1f}-{w_max * 100:.1f} cm apart "
-                                       "(normals within 20 degrees of opposite)", time.perf_counter() - t0)
+                                       f"(their line within {cone:.1f} degrees of both inward normals, the friction "
+                                       f"cones at friction {o.friction:g})", time.perf_counter() - t0)
     yield 0.1, "placing the wrist"
     cands = screen(model, surface, o.grasp, pairs)
     if cands is None:
@@ -94,7 +98,7 @@ def _search_steps(model, exact, surface, o: PlanOptions, cands, rng):
     """Refine and validate the screened candidates, then the fallbacks while nothing is valid;
     returns every evaluated candidate."""
     def validated(q, wrist):
-        return evaluate(model, exact, o.grasp, q, wrist, search_surface=surface, scored=o.keep)
+        return evaluate(model, exact, o.grasp, q, wrist, o.friction, search_surface=surface, scored=o.keep)
 
     # Anytime: candidates are refined in batches, best screened first, until enough are valid.
     evaluated = []
@@ -109,16 +113,16 @@ def _search_steps(model, exact, surface, o: PlanOptions, cands, rng):
         # The structured search found nothing valid: polish its least bad candidates with a
         # generic local optimisation of the whole pose, then validate.
         least_bad = sorted(evaluated, key=lambda c: (len(c.failures), c.metrics["u"]))[:POLISHED]
-        polished = validated(*(yield from scaled(polish_steps(model, surface, o.grasp, least_bad), 0.7, 0.8)))
+        polished = validated(*(yield from scaled(polish_steps(model, surface, o.grasp, o.friction, least_bad), 0.7, 0.8)))
         evaluated += polished
         if not any(c.valid for c in polished):
             # The polish aims at the middle of every tolerance and so stops short of tight fits
             # (five pads around a small ball): finish its poses with the dead-zone penalty.
-            finish = polish_steps(model, surface, o.grasp, polished, dead_zone=True)
+            finish = polish_steps(model, surface, o.grasp, o.friction, polished, dead_zone=True)
             evaluated += validated(*(yield from scaled(finish, 0.8, 0.85)))
     if not any(c.valid for c in evaluated):
         # Last resort, as a generic optimiser would: whole-pose minimisations from a few
         # seeded random starts around a relaxed preshape.
-        starts = random_start_steps(model, surface, o.grasp, rng, RANDOM_STARTS)
+        starts = random_start_steps(model, surface, o.grasp, o.friction, rng, RANDOM_STARTS)
         evaluated += validated(*(yield from scaled(starts, 0.85, 0.98)))
     return evaluated

@@ -27,7 +27,7 @@ import numpy as np
 from ..geometry_ops import axis_angle, normalize, segment_distance, transform_points
 from ..kinematics import SEGMENTS, forward_kinematics, segment_radius
 from ..model import DOF_INDEX, DOF_NAMES
-from ..tolerances import GAP_TOL, OPPOSITION_TOL, OVERLAP_TOL, PAD_CONE, PENETRATION_TOL
+from ..tolerances import GAP_TOL, OVERLAP_TOL, PAD_CONE, PENETRATION_TOL, opposition_limit
 from .contacts import GRASPS, contact_frames, contact_segment
 from .validate import OVERLAP_PAIRS, opposition, segment_gaps
 
@@ -53,8 +53,9 @@ class GraspPenalty:
     distance_limits = (0.0, 0.0, 0.0)   # |contact gap|, depth, skin overlap (m): where their hinges start
     angle_margin = MARGIN
 
-    def __init__(self, model, surface, grasp):
+    def __init__(self, model, surface, grasp, friction=0.5):
         self.model, self.surface, self.grasp = model, surface, grasp
+        self.opposition_limit = opposition_limit(friction)
         self.digits = GRASPS[grasp]
         self.contact_idx = [SEGMENTS.index(contact_segment(grasp, d)) for d in self.digits]
         self.radii = np.array([segment_radius(model, s) for s in SEGMENTS])
@@ -115,7 +116,7 @@ class GraspPenalty:
         total += ((np.maximum(overlap - overlap_limit, 0.0) / OVERLAP_TOL) ** 2).sum(axis=1)
         opp = opposition(surface, points, normals, wrist)
         for angle in (opp["thumb_angle"], opp["finger_angle"]):
-            total += (np.maximum(angle - (OPPOSITION_TOL - margin), 0.0) / margin) ** 2
+            total += (np.maximum(angle - (self.opposition_limit - margin), 0.0) / margin) ** 2
         # The validator's pad-side test: the surface seen from the contact axis lies on the pad side.
         pad_out = np.stack([contact_frames(model, self.grasp, pose, d, 0.5)[1] for d in self.digits], 1)
         pad_out = np.einsum("nij,ndj->ndi", wrist[:, :3, :3], pad_out)
@@ -151,11 +152,11 @@ class DeadZonePenalty(GraspPenalty):
     angle_margin = ANGLE_SLACK
 
 
-def polish_steps(model, surface, grasp, candidates, maxiter=150, dead_zone=False):
+def polish_steps(model, surface, grasp, friction, candidates, maxiter=150, dead_zone=False):
     """Polish the given planner candidates (anything with .angles and .wrist), one per step
     (solver/progress.py), with GraspPenalty or, `dead_zone`, DeadZonePenalty; returns
     (q (K, n_dof), wrist (K, 4, 4))."""
-    problem = (DeadZonePenalty if dead_zone else GraspPenalty)(model, surface, grasp)
+    problem = (DeadZonePenalty if dead_zone else GraspPenalty)(model, surface, grasp, friction)
     xs = []
     for c in candidates:
         xs.append(problem.minimise(problem.encode(c.angles, c.wrist), maxiter)[0])
@@ -163,9 +164,9 @@ def polish_steps(model, surface, grasp, candidates, maxiter=150, dead_zone=False
     return problem.decode(np.array(xs))
 
 
-def random_start_steps(model, surface, grasp, rng, starts, maxiter=150):
+def random_start_steps(model, surface, grasp, friction, rng, starts, maxiter=150):
     """Whole-pose minimisations from `starts` random starts, one per step; returns (q, wrist) as polish_steps."""
-    problem = GraspPenalty(model, surface, grasp)
+    problem = GraspPenalty(model, surface, grasp, friction)
     xs = []
     for _ in range(starts):
         xs.append(problem.minimise(problem.random_start(rng), maxiter)[0])

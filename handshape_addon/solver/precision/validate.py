@@ -8,7 +8,7 @@ import numpy as np
 
 from ..geometry_ops import axis_points, normalize, segment_distance, transform_points
 from ..kinematics import SEGMENTS, forward_kinematics, pose_capsules
-from ..tolerances import GAP_TOL, OPPOSITION_TOL, OVERLAP_TOL, PAD_CONE, PENETRATION_TOL
+from ..tolerances import GAP_TOL, OVERLAP_TOL, PAD_CONE, PENETRATION_TOL, opposition_limit
 from .approach import approach_paths
 from .contacts import GRASPS, SAMPLES_PER_SEGMENT, SEGMENT_DIGIT, SEGMENT_INDEX, contact_frames, contact_segment
 from .results import Contact, GraspCandidate
@@ -110,7 +110,7 @@ def measure(model, surface, grasp, q, wrist):
     }
 
 
-def failures_of(grasp, m, k):
+def failures_of(grasp, m, k, friction):
     """The SPEC 3 constraints candidate k breaks, each with its measure, for the report."""
     digits = GRASPS[grasp]
     gap, opp = m["contact_gap"][k], m["opposition"]
@@ -126,18 +126,18 @@ def failures_of(grasp, m, k):
     if not m["mcp_ok"][k]:
         failures.append("MCP coupling")
     worst_opp = max(opp["thumb_angle"][k], opp["finger_angle"][k])
-    if not opp["crosses"][k] or worst_opp > OPPOSITION_TOL:
+    if not opp["crosses"][k] or worst_opp > opposition_limit(friction):
         failures.append(f"opposition: {math.degrees(worst_opp):.0f} deg")
     return failures
 
 
-def candidates_of(grasp, q, wrist, m):
+def candidates_of(grasp, q, wrist, m, friction):
     """A GraspCandidate per measured pose, valid where it breaks nothing (its approach unchecked)."""
     digits = GRASPS[grasp]
     opp = m["opposition"]
     results = []
     for k in range(len(q)):
-        failures = failures_of(grasp, m, k)
+        failures = failures_of(grasp, m, k, friction)
         contacts = [Contact(d, SEGMENTS[i], m["points"][k, j], m["normals"][k, j], float(m["contact_gap"][k, j]))
                     for j, (d, i) in enumerate(zip(digits, m["contact_idx"]))]
         metrics = {
@@ -182,11 +182,11 @@ def check_approaches(model, surface, grasp, q, wrist, frames, results, scored):
             results[k].failures.append("approach: not checked (enough approachable candidates)")
 
 
-def evaluate(model, surface, grasp, q, wrist, scored=5, search_surface=None):
+def evaluate(model, surface, grasp, q, wrist, friction, scored=5, search_surface=None):
     """Check every candidate against SPEC section 3 on the exact surface. The approach path is
     checked on the search surface (many poses), best u first, until `scored` are clear."""
     m = measure(model, surface, grasp, q, wrist)
-    results = candidates_of(grasp, q, wrist, m)
+    results = candidates_of(grasp, q, wrist, m, friction)
     check_approaches(model, search_surface or surface, grasp, q, wrist, m["frames"], results, scored)
     return results
 

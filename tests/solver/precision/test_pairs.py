@@ -5,23 +5,26 @@ import numpy as np
 
 from handshape_addon.solver.precision.pairs import PAIRS, opposition_pairs
 from handshape_addon.solver.surface import Box, Cylinder
-from handshape_addon.solver.tolerances import PAIR_NORMAL_TOL
+from handshape_addon.solver.tolerances import opposition_limit
 
 
 def test_pairs_are_opposed_surface_points_within_the_widths():
     box = Box([0.3, 0.05, 0.0], np.eye(3), [0.03, 0.06, 0.08])
-    pairs = opposition_pairs(box, np.random.default_rng(0), 0.02, 0.07)
+    pairs = opposition_pairs(box, np.random.default_rng(0), 0.02, 0.07, opposition_limit(0.5))
     assert 0 < len(pairs["width"]) <= PAIRS
     for end in ("thumb", "other"):
         np.testing.assert_allclose(box.sdf(pairs[end]), 0.0, atol=1e-6)
     np.testing.assert_allclose(np.linalg.norm(pairs["other"] - pairs["thumb"], axis=1), pairs["width"], atol=1e-9)
     assert ((pairs["width"] >= 0.02 - 1e-3) & (pairs["width"] <= 0.07 + 1e-3)).all()
-    cos = np.einsum("ij,ij->i", pairs["thumb_normal"], -pairs["other_normal"])
-    assert (cos >= math.cos(PAIR_NORMAL_TOL) - 1e-9).all()
+    # Nguyen: the line between the two lies inside both friction cones.
+    line = (pairs["other"] - pairs["thumb"]) / pairs["width"][:, None]
+    cone = math.cos(opposition_limit(0.5)) - 1e-9
+    assert (np.einsum("ij,ij->i", line, -pairs["thumb_normal"]) >= cone).all()
+    assert (np.einsum("ij,ij->i", -line, -pairs["other_normal"]) >= cone).all()
     # The box's long axis is z (8 cm), as far as the surface samples show it.
     assert np.argmax(np.abs(pairs["long_axis"])) == 2
 
 
 def test_no_pairs_when_the_object_is_wider_than_the_hand_opens():
     cylinder = Cylinder([0.3, 0.05, 0.0], np.eye(3), 0.05, 0.3)
-    assert opposition_pairs(cylinder, np.random.default_rng(0), 0.01, 0.05) is None
+    assert opposition_pairs(cylinder, np.random.default_rng(0), 0.01, 0.05, opposition_limit(0.5)) is None

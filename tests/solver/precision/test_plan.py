@@ -7,7 +7,7 @@ from handshape_addon.solver import SEGMENTS, capsules, load_model, precision
 from handshape_addon.solver.animation import penetration, reach_keys
 from handshape_addon.solver.precision import PlanOptions
 from handshape_addon.solver.surface import Box, Cylinder, Sphere
-from handshape_addon.solver.tolerances import GAP_TOL, PENETRATION_TOL
+from handshape_addon.solver.tolerances import GAP_TOL, PENETRATION_TOL, opposition_limit
 
 CASES = [("PINCH", Cylinder([0.3, 0.05, 0.0], np.eye(3), 0.02, 0.10)),
          ("TRIPOD", Sphere([0.3, 0.05, 0.0], 0.0225)),
@@ -45,7 +45,7 @@ def test_best_grasp_satisfies_the_constraints_independently(side, grasp, surface
     n = np.array([c.normal for c in cand.contacts])
     line = pts[1:].mean(axis=0) - pts[0]
     line /= np.linalg.norm(line)
-    assert math.degrees(math.acos(np.clip(line @ -n[0], -1, 1))) <= 20.0 + 1e-6
+    assert math.degrees(math.acos(np.clip(line @ -n[0], -1, 1))) <= math.degrees(opposition_limit(0.5)) + 1e-6
     # Ranked: valid first, then epsilon (pinch and lateral: two contacts, epsilon 0).
     eps = [c.metrics["epsilon"] for c in result.candidates if c.valid and np.isfinite(c.metrics["epsilon"])]
     assert eps == sorted(eps, reverse=True)

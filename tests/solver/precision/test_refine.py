@@ -9,6 +9,7 @@ from handshape_addon.solver.precision.refine import refine
 from handshape_addon.solver.precision.screen import screen
 from handshape_addon.solver.precision.validate import segment_gaps
 from handshape_addon.solver.kinematics import digit_world_segments, segment_radius
+from handshape_addon.solver.tolerances import opposition_limit
 from handshape_addon.solver.surface import Box, Sphere
 from handshape_addon.solver.tolerances import GAP_TOL
 
@@ -17,7 +18,7 @@ from handshape_addon.solver.tolerances import GAP_TOL
                                             ("TRIPOD", Sphere([0.3, 0.05, 0.0], 0.0225))])
 def test_refined_contact_skins_touch_the_surface(grasp, surface):
     model = load_model()
-    pairs = opposition_pairs(surface, np.random.default_rng(0), 0.01, 0.1)
+    pairs = opposition_pairs(surface, np.random.default_rng(0), 0.01, 0.1, opposition_limit(0.5))
     cands = screen(model, surface, grasp, pairs)
     q = refine(model, surface, grasp, cands, surface)
     assert model.within_limits(q).all()

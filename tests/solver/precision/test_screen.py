@@ -4,13 +4,14 @@ import numpy as np
 from handshape_addon.solver import SEGMENTS, capsules, load_model
 from handshape_addon.solver.precision.pairs import opposition_pairs
 from handshape_addon.solver.precision.screen import SCREENED, screen, screen_mask
+from handshape_addon.solver.tolerances import opposition_limit
 from handshape_addon.solver.surface import Cylinder
 
 
 def test_screened_wrists_are_rigid_and_keep_the_unscreened_segments_nearly_out():
     model = load_model()
     cylinder = Cylinder([0.3, 0.05, 0.0], np.eye(3), 0.02, 0.10)
-    pairs = opposition_pairs(cylinder, np.random.default_rng(0), 0.02, 0.08)
+    pairs = opposition_pairs(cylinder, np.random.default_rng(0), 0.02, 0.08, opposition_limit(0.5))
     cands = screen(model, cylinder, "PINCH", pairs)
     assert 0 < len(cands["q"]) <= SCREENED
     rot = cands["wrist"][:, :3, :3]

@@ -15,7 +15,7 @@ def grasp():
 
 
 def test_a_valid_grasp_validates_again(grasp):
-    again = evaluate(load_model(), CYLINDER, "PINCH", grasp.angles[None], grasp.wrist[None])[0]
+    again = evaluate(load_model(), CYLINDER, "PINCH", grasp.angles[None], grasp.wrist[None], 0.5)[0]
     assert again.valid, again.failures
     assert again.metrics["max_gap"] == pytest.approx(grasp.metrics["max_gap"])
 
@@ -23,7 +23,7 @@ def test_a_valid_grasp_validates_again(grasp):
 def test_pushed_into_the_object_it_fails_with_the_depth(grasp):
     wrist = grasp.wrist.copy()
     wrist[:3, 3] += 0.004 * (CYLINDER.centre - wrist[:3, 3]) / np.linalg.norm(CYLINDER.centre - wrist[:3, 3])
-    cand = evaluate(load_model(), CYLINDER, "PINCH", grasp.angles[None], wrist[None])[0]
+    cand = evaluate(load_model(), CYLINDER, "PINCH", grasp.angles[None], wrist[None], 0.5)[0]
     assert not cand.valid
     assert any(f.startswith("penetration:") or f.startswith("contact gap:") for f in cand.failures)
 
@@ -34,7 +34,7 @@ def test_joint_limits_are_named(grasp):
     q[0] = model.limits[0, 1] + 0.2
     m = measure(model, CYLINDER, "PINCH", q[None], grasp.wrist[None])
     assert not m["within"][0]
-    assert "joint limits" in evaluate(model, CYLINDER, "PINCH", q[None], grasp.wrist[None])[0].failures
+    assert "joint limits" in evaluate(model, CYLINDER, "PINCH", q[None], grasp.wrist[None], 0.5)[0].failures
 
 
 def test_overlap_pairs_are_across_digits_and_never_palm_to_palm():
