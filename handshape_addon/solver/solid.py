@@ -1,0 +1,450 @@
+"""The solid of a triangle soup (SPEC 10): inside where the generalized winding number is >= 1/2.
+
+w(q), the triangles' signed solid angles summed over 4 pi (Jacobson et al. 2013), is 1 inside a
+closed outward-wound surface and 0 outside; overlapping parts add up, a hole leaves w near 1
+deep inside. It is evaluated as Barill et al. 2018 do: a binary tree of median splits keeps per
+node the area-weighted centroid c, a radius r, the area vector sum N and M = sum a (x - c)^T;
+a node more than BETA * r away contributes its second-order expansion, nearer ones open down to
+leaves of exact solid angles (Van Oosterom and Strackee 1983).
+
+First the soup is cleaned: coincident vertices merge, zero-area triangles drop, duplicates count
+once, a triangle and its reverse cancel (an internal double wall). A *part* is the triangles
+joined by manifold edges (two triangles each); its winding is made consistent across them, then
+it faces outward (positive volume) unless it lies inside the other parts (their winding just off
+its largest faces >= 1/2): then it is a cavity, like the inner wall of a hollow shell, and stays
+inward. So a part flipped wholesale is solid and a shell of two opposite surfaces hollow; a
+flipped part wholly inside others is, by the same rule, a cavity.
+"""
+from __future__ import annotations
+
+from functools import cached_property
+
+import numpy as np
+
+from .progress import run
+
+BETA = 2.0  # a node is far when the query is more than BETA radii away (Barill's accuracy)
+_POINT_BLOCK = 2048  # queries per traversal, so its (point, node) pairs stay a few MB
+_SAMPLE_BLOCK = 8192  # boundary samples between two progress steps
+_LEAF, _CAVITY_SAMPLES = 8, 9  # triangles a leaf; faces of a part the cavity test looks past
+_RAYS = 256  # per axis of the volume's ray grid when every part is closed
+_OPEN_RAYS, _OPEN_STEPS = 64, 32  # an open part's solid is sampled along the rays, not counted
+_SUB_CENTROIDS = np.array([[4, 1, 1], [1, 4, 1], [1, 1, 4]]) / 6.0  # corner sub-triangles' centroids
+
+
+def _dot(u, v):
+    return np.einsum("ij,ij->i", u, v)
+
+
+def _solid_angles(corners, points):
+    """Signed solid angles of triangles (n, 3, 3) seen from points (n, 3): Van Oosterom-Strackee."""
+    a, b, c = np.moveaxis(corners - points[:, None, :], 1, 0)
+    la, lb, lc = (np.sqrt(_dot(v, v)) for v in (a, b, c))
+    det = _dot(a, np.cross(b, c))
+    return 2 * np.arctan2(det, la * lb * lc + _dot(a, b) * lc + _dot(a, c) * lb + _dot(b, c) * la)
+
+
+def _median_order(points, depth):
+    """An order of points in which each node's index range, level by level, splits at its
+    median along its widest axis: points stay sorted along each axis within every node, and
+    a split is a stable partition of those three orders (no sort after the first)."""
+    n, position = len(points), np.arange(len(points))
+    by_axis = [np.argsort(points[:, k], kind="stable") for k in range(3)]
+    for level in range(depth):
+        starts = np.arange(2 ** level) * n // 2 ** level
+        ends, middle = np.r_[starts[1:], n], (2 * np.arange(2 ** level) + 1) * n // 2 ** (level + 1)
+        axis = np.argmax([points[by_axis[k][ends - 1], k] - points[by_axis[k][starts], k] for k in range(3)], axis=0)
+        node = np.repeat(np.arange(2 ** level), ends - starts)
+        left = np.empty(n, bool)
+        for k in range(3):
+            left[by_axis[k][axis[node] == k]] = (position < middle[node])[axis[node] == k]
+        for k in range(3):
+            goes_left = left[by_axis[k]]
+            rank_left = np.cumsum(goes_left)
+            rank_left -= np.r_[0, rank_left][starts][node] + 1
+            reordered = np.empty(n, np.intp)
+            reordered[np.where(goes_left, starts[node] + rank_left, middle[node] + position - starts[node] - rank_left - 1)] \
+                = by_axis[k]
+            by_axis[k] = reordered
+    return by_axis[0]
+
+
+def _unique_rows(rows):
+    """The distinct rows (n, 3) and each row's index among them (lexicographic sorts, far
+    faster than np.unique(axis=0))."""
+    order = np.lexsort(rows.T[::-1])
+    ordered = rows[order]
+    new = np.r_[True, (ordered[1:] != ordered[:-1]).any(axis=1)]
+    index = np.empty(len(rows), np.intp)
+    index[order] = np.cumsum(new) - 1
+    return ordered[new], index
+
+
+def _cleaned(vertices, triangles):
+    """Merged vertices, the kept triangles, and per input triangle its kept row (-1: dropped or cancelled)."""
+    vertices, triangles = np.asarray(vertices, dtype=float), np.asarray(triangles)
+    if vertices.ndim != 2 or vertices.shape[1] != 3 or triangles.ndim != 2 or triangles.shape[1] != 3:
+        raise ValueError(f"need vertices (V, 3) and triangles (T, 3), got {vertices.shape}, {triangles.shape}")
+    if not np.isfinite(vertices).all():
+        raise ValueError("vertices must have finite coordinates")
+    if not triangles.size or triangles.min() < 0 or triangles.max() >= len(vertices):
+        raise ValueError(f"need triangles with indices in [0, {len(vertices)})")
+    merged_vertices, merged = _unique_rows(vertices + 0.0)  # + 0.0: -0 is 0
+    merged = merged[triangles.astype(np.intp)]
+    corners = merged_vertices[merged]
+    double_area = np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), axis=1)
+    # Below this a cross product is mostly rounding: such a triangle bounds nothing.
+    usable = np.flatnonzero(double_area > 1e-14 * float(np.linalg.norm(np.ptp(merged_vertices, axis=0))) ** 2)
+    if not len(usable):
+        raise ValueError("every triangle of the mesh has zero area")
+    ordered = np.sort(merged[usable], axis=1)
+    # A cyclic rotation of the sorted corners keeps the winding of (low, middle, high).
+    parity = np.where(np.any([(merged[usable] == np.roll(ordered, turn, axis=1)).all(axis=1) for turn in range(3)],
+                             axis=0), 1, -1)
+    unique, group = _unique_rows(ordered)
+    net = np.bincount(group, parity, minlength=len(unique))
+    kept = net != 0
+    if not kept.any():
+        raise ValueError("every triangle of the mesh cancels with its reverse: it encloses nothing")
+    kept_triangles = np.where((net[kept] > 0)[:, None], unique[kept], unique[kept][:, [0, 2, 1]])
+    row = np.full(len(triangles), -1)
+    row[usable] = np.where(kept, np.cumsum(kept) - 1, -1)[group]
+    return merged_vertices, kept_triangles, row
+
+
+def _parts(triangles, n_vertices):
+    """Per triangle: its part, whether it must flip to agree with its part's winding, and
+    whether its part is closed (every edge manifold and the winding consistent)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    count = len(triangles)
+    directed = triangles[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+    key = directed.min(axis=1) * n_vertices + directed.max(axis=1)
+    order = np.argsort(key, kind="stable")
+    start = np.flatnonzero(np.r_[True, np.diff(key[order]) != 0])
+    uses = np.diff(np.r_[start, len(key)])
+    first, second = order[start[uses == 2]], order[start[uses == 2] + 1]
+    same_direction = directed[first, 0] == directed[second, 0]
+    # Two copies of each triangle, as given (t) and flipped (t + count): neighbours agree when
+    # their shared edge runs opposite ways, so a consistent winding is a component not holding
+    # both copies of anything.
+    a, b = first // 3, second // 3
+    ends = np.r_[np.where(same_direction, b + count, b), np.where(same_direction, b, b + count)]
+    graph = coo_matrix((np.ones(2 * len(a)), (np.r_[a, a + count], ends)), shape=(2 * count, 2 * count))
+    _, label = connected_components(graph, directed=False)
+    as_given, flipped = label[:count], label[count:]
+    part = np.unique(np.minimum(as_given, flipped), return_inverse=True)[1].reshape(-1)
+    manifold_slot = np.empty(3 * count, bool)
+    manifold_slot[order] = np.repeat(uses == 2, uses)
+    fine = manifold_slot.reshape(-1, 3).all(axis=1) & (as_given != flipped)
+    closed = np.bincount(part, ~fine, minlength=part.max() + 1) == 0
+    return part, as_given > flipped, closed[part]
+
+
+def _subdivided(corners):
+    """Triangles far longer than most split into four at their midpoints (the same solid
+    angles) with the input triangle of each piece: else a node holding one big triangle among
+    small ones is near every query and opens to its leaves."""
+    longest = np.linalg.norm(corners - np.roll(corners, 1, axis=1), axis=2).max(axis=1)
+    limit = max(4 * float(np.median(longest)), float(np.linalg.norm(np.ptp(corners.reshape(-1, 3), axis=0))) / 64)
+    parent = np.arange(len(corners))
+    while (longest > limit).any():
+        big = longest > limit
+        a, b, c = np.moveaxis(corners[big], 1, 0)
+        ab, bc, ca = (a + b) / 2, (b + c) / 2, (c + a) / 2
+        pieces = np.stack([np.stack(t, axis=1) for t in ((a, ab, ca), (ab, b, bc), (ca, bc, c), (ab, bc, ca))], axis=1)
+        corners = np.concatenate([corners[~big], pieces.reshape(-1, 3, 3)])
+        parent = np.concatenate([parent[~big], np.repeat(parent[big], 4)])
+        longest = np.concatenate([longest[~big], np.repeat(longest[big] / 2, 4)])
+    return corners, parent
+
+
+class _Tree:
+    """Balanced binary tree over triangles in heap order (node i has children 2i+1, 2i+2);
+    `source` holds the input triangle of each leaf slot."""
+
+    def __init__(self, corners):
+        corners, parent = _subdivided(corners)
+        n = len(corners)
+        self.depth = max(0, int(np.ceil(np.log2(n / _LEAF))))
+        self.first_leaf = 2 ** self.depth - 1
+        starts = np.arange(2 ** self.depth) * n // 2 ** self.depth
+        sizes = np.diff(np.r_[starts, n])
+        width = np.arange(sizes.max())
+        self.valid = width < sizes[:, None]
+        triangle = _median_order(corners.mean(axis=1), self.depth)[np.where(self.valid, starts[:, None] + width, starts[:, None])]
+        self.corners = corners[triangle]
+        self.source = parent[triangle]
+        cross = np.cross(self.corners[..., 1, :] - self.corners[..., 0, :], self.corners[..., 2, :] - self.corners[..., 0, :])
+        self.area_vector = cross / 2
+        self.centroid = self.corners.mean(axis=2)
+        area = np.linalg.norm(cross, axis=2) * self.valid
+        centre = np.einsum("lk,lkj->lj", area, self.centroid) / area.sum(axis=1)[:, None]
+        reach = np.linalg.norm(self.corners - centre[:, None, None, :], axis=3).max(axis=2)
+        inf = np.where(self.valid, 0, np.inf)[..., None]
+        low, high = (self.corners.min(axis=2) + inf).min(axis=1), (self.corners.max(axis=2) - inf).max(axis=1)
+        levels = [(area.sum(axis=1), centre, (reach * self.valid).max(axis=1), low, high)]
+        while len(levels[-1][0]) > 1:
+            area, centre, radius, low, high = (v.reshape(-1, 2, *v.shape[1:]) for v in levels[-1])
+            mean = np.einsum("lk,lkj->lj", area, centre) / area.sum(axis=1)[:, None]
+            # The farthest corner of the children's boxes, where that is nearer than their spheres.
+            box_reach = np.linalg.norm(np.maximum(np.abs(low - mean[:, None]), np.abs(high - mean[:, None])), axis=2)
+            radius = np.minimum(np.linalg.norm(centre - mean[:, None], axis=2) + radius, box_reach).max(axis=1)
+            levels.append((area.sum(axis=1), mean, radius, low.min(axis=1), high.max(axis=1)))
+        self.levels = levels[::-1]
+        _, self.centre, self.radius, self.low, self.high = (np.concatenate(v) for v in zip(*self.levels))
+
+    def weigh(self, weights):
+        """Moments for triangles counted `weights` times (0 leaves one out, -1 flips it)."""
+        self.leaf_weight = weights[self.source] * self.valid
+        vector = self.area_vector * self.leaf_weight[..., None]
+        leaf_centre = self.centre[self.first_leaf:]
+        normal = vector.sum(axis=1)
+        moment = np.einsum("lki,lkj->lij", vector, self.centroid - leaf_centre[:, None])
+        normals, moments = [normal], [moment]
+        for level in range(self.depth - 1, -1, -1):
+            child_centre = self.levels[level + 1][1].reshape(-1, 2, 3)
+            shift = child_centre - self.levels[level][1][:, None]
+            child_normal = normals[-1].reshape(-1, 2, 3)
+            moments.append(moments[-1].reshape(-1, 2, 3, 3).sum(axis=1)
+                           + np.einsum("lki,lkj->lij", child_normal, shift))
+            normals.append(child_normal.sum(axis=1))
+        self.normal, self.moment = np.concatenate(normals[::-1]), np.concatenate(moments[::-1])
+
+    def winding(self, points):
+        """The winding number at points (n, 3), frontier by frontier from the root."""
+        total = np.zeros(len(points))
+        owner, node = np.arange(len(points)), np.zeros(len(points), np.intp)
+        for level in range(self.depth + 1):
+            offset = self.centre[node] - points[owner]
+            squared = _dot(offset, offset)
+            far = squared > (BETA * self.radius[node]) ** 2
+            if far.any():
+                total += np.bincount(owner[far], self._expansion(offset[far], node[far], squared[far]), len(points))
+            owner, node = owner[~far], node[~far]
+            if level < self.depth:
+                owner, node = np.repeat(owner, 2), (2 * node[:, None] + np.array([1, 2])).ravel()
+        leaf = node - self.first_leaf
+        width = self.corners.shape[1]
+        angles = _solid_angles(self.corners[leaf].reshape(-1, 3, 3), np.repeat(points[owner], width, axis=0))
+        total += np.bincount(np.repeat(owner, width), angles * self.leaf_weight[leaf].ravel(), len(points))
+        return total / (4 * np.pi)
+
+    def _expansion(self, offset, node, squared):
+        """Solid angle of far nodes to second order: r.N / d^3 + tr M / d^3 - 3 r.M r / d^5."""
+        moment = self.moment[node]
+        inverse_cube = squared ** -1.5
+        return inverse_cube * (_dot(offset, self.normal[node]) + np.trace(moment, axis1=1, axis2=2)
+                               - 3 * np.einsum("ni,nij,nj->n", offset, moment, offset) / squared)
+
+    def overlapping(self, low, high, owner_of_triangle):
+        """Triangles whose boxes overlap a box (low[k], high[k]) of an owner k other than theirs."""
+        box, node = np.arange(len(low)), np.zeros(len(low), np.intp)
+        for level in range(self.depth + 1):
+            meet = (self.low[node] <= high[box]).all(axis=1) & (self.high[node] >= low[box]).all(axis=1)
+            box, node = box[meet], node[meet]
+            if level < self.depth:
+                box, node = np.repeat(box, 2), (2 * node[:, None] + np.array([1, 2])).ravel()
+        corners = self.corners[node - self.first_leaf]
+        meet = (corners.min(axis=2) <= high[box][:, None]).all(axis=2) & (corners.max(axis=2) >= low[box][:, None]).all(axis=2)
+        triangle = self.source[node - self.first_leaf]
+        meet &= self.valid[node - self.first_leaf] & (owner_of_triangle[triangle] != box[:, None])
+        return np.isin(np.arange(len(owner_of_triangle)), triangle[meet])
+
+
+class Solid:
+    """The solid of a triangle soup: `winding`, `inside`, and per input triangle `boundary`
+    (it bounds the solid: just off its two sides, at its centroid or at one of its three
+    corner sub-triangles' centroids, one side is inside and the other not) and `outward`
+    (its unit normal toward the outside; for a buried triangle its part's outward; zero for a
+    dropped or cancelled one). `volume` and `centre_of_mass` of the union are measured along a grid of
+    vertical rays: exact along each, so the error is that of the 2D midpoint rule (about
+    1e-3 relative for a box at 256 x 256 rays; an open part's solid, sampled at 32 heights
+    on 64 x 64 rays, about 1e-2). `Solid.steps(...)` builds one as a progress generator.
+
+    A triangle of a closed part whose box meets no other part's box is boundary without a
+    query: the others add nothing there. That is exact unless the part passes through itself.
+    """
+
+    def __init__(self, vertices, triangles):
+        run(self._build(vertices, triangles))
+
+    @classmethod
+    def steps(cls, vertices, triangles):
+        """Builds a Solid, yielding (fraction, stage) between pieces; returns the Solid."""
+        solid = cls.__new__(cls)
+        yield from solid._build(vertices, triangles)
+        return solid
+
+    def _build(self, vertices, triangles):
+        yield 0.0, "cleaning the mesh"
+        self.vertices, kept, self._row = _cleaned(vertices, triangles)
+        part, flip, self._closed = _parts(kept, len(self.vertices))
+        self._part = part
+        self._triangles = np.where(flip[:, None], kept[:, [0, 2, 1]], kept)
+        yield 0.2, "building the winding-number tree"
+        corners = self.vertices[self._triangles]
+        self._tree = _Tree(corners)
+        origin = np.stack([np.bincount(part, corners[:, :, k].mean(axis=1)) for k in range(3)], axis=1) \
+            / np.bincount(part)[:, None]
+        relative = corners - origin[part][:, None]
+        inward = np.bincount(part, _dot(relative[:, 0], np.cross(relative[:, 1], relative[:, 2]))) < 0
+        self._tree.weigh(np.where(inward[part], 0.0, 1.0))  # the others, for the cavity test
+        yield 0.35, "telling cavities from flipped parts"
+        flipped = inward & ~self._cavities(corners, part, inward)
+        self._weight = np.where(flipped[part], -1.0, 1.0)
+        self._tree.weigh(self._weight)
+        cross = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]) * self._weight[:, None]
+        self._normals = cross / np.linalg.norm(cross, axis=1)[:, None]
+        self._boundary, self._outward = yield from self._boundary_steps(corners)
+        yield 1.0, "solid ready"
+
+    def _cavities(self, corners, part, inward):
+        """Whether each part lies inside the others: their winding just outside each of its
+        largest triangles (off the side it does not face) is at least 1/2."""
+        cross = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+        area = np.linalg.norm(cross, axis=1)
+        order = np.lexsort((-area, part))
+        start = np.searchsorted(part[order], part[order])
+        chosen = order[(np.arange(len(order)) - start < _CAVITY_SAMPLES) & inward[part[order]]]
+        if not len(chosen):
+            return np.zeros(len(inward), bool)
+        # Off the part, so that another part's coplanar wall reads as one side, not 1/2.
+        step = 1e-3 * area[chosen] / np.linalg.norm(corners[chosen] - np.roll(corners[chosen], 1, axis=1), axis=2).max(axis=1)
+        outside = corners[chosen].mean(axis=1) - (step / area[chosen])[:, None] * cross[chosen]
+        exposed = np.bincount(part[chosen], self._tree_winding(outside) < 0.5, len(inward))
+        return inward & (exposed == 0)
+
+    def _boundary_steps(self, corners):
+        """Per kept triangle: whether it bounds the solid, and its outward unit normal."""
+        fast = self._closed.copy()
+        part_count = self._part.max() + 1
+        if part_count > 1:
+            order = np.argsort(self._part, kind="stable")
+            starts = np.searchsorted(self._part[order], np.arange(part_count))
+            low = np.minimum.reduceat(corners.min(axis=1)[order], starts)
+            high = np.maximum.reduceat(corners.max(axis=1)[order], starts)
+            fast &= ~self._tree.overlapping(low, high, self._part)
+        boundary, votes = fast.copy(), fast.astype(float)
+        height = np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), axis=1) \
+            / np.linalg.norm(corners - np.roll(corners, 1, axis=1), axis=2).max(axis=1)
+        scale = float(np.linalg.norm(np.ptp(corners.reshape(-1, 3), axis=0)))
+        # Well inside the distance from a sample to its triangle's edges (a third of a height).
+        offset = np.maximum(1e-3 * height, 1e-10 * scale)[:, None] * self._normals
+        slow = np.flatnonzero(~fast)
+        for piece in range(4):
+            # The centroid first; the corner sub-triangles only where it found no boundary.
+            rows = slow if piece == 0 else slow[~boundary[slow]]
+            weights = np.full(3, 1 / 3) if piece == 0 else _SUB_CENTROIDS[piece - 1]
+            for begin in range(0, len(rows), _SAMPLE_BLOCK):
+                block = rows[begin:begin + _SAMPLE_BLOCK]
+                sample = np.einsum("j,njk->nk", weights, corners[block])
+                back = self._tree_winding(sample - offset[block]) >= 0.5
+                front = self._tree_winding(sample + offset[block]) >= 0.5
+                boundary[block[back != front]] = True
+                np.add.at(votes, block, back.astype(float) - front)
+                yield 0.4 + 0.6 * (piece + begin / len(rows)) / 4, "finding the solid's boundary"
+        return boundary, self._normals * np.where(votes >= 0, 1.0, -1.0)[:, None]
+
+    def _tree_winding(self, points):
+        out = np.empty(len(points))
+        for begin in range(0, len(points), _POINT_BLOCK):
+            out[begin:begin + _POINT_BLOCK] = self._tree.winding(points[begin:begin + _POINT_BLOCK])
+        return out
+
+    def winding(self, points):
+        """Generalized winding number at points (..., 3): exact near the surface, to about
+        1e-3 (second-order expansion, BETA = 2) farther off."""
+        points = np.asarray(points, dtype=float)
+        return self._tree_winding(points.reshape(-1, 3)).reshape(points.shape[:-1])
+
+    def inside(self, points):
+        """Whether points (..., 3) are in the solid (winding >= 1/2)."""
+        return self.winding(points) >= 0.5
+
+    def signed_distance(self, points, distance):
+        """Distance to the boundary (unsigned, as measured by the caller) signed by the
+        solid: negative inside, as Surface.sdf."""
+        return np.where(self.inside(points), -np.abs(distance), np.abs(distance))
+
+    @property
+    def boundary(self):
+        """(T,) bool per input triangle: it bounds the solid (not buried, not cancelled)."""
+        return np.where(self._row >= 0, self._boundary[self._row], False)
+
+    @property
+    def outward(self):
+        """(T, 3) unit normals per input triangle toward the outside of the solid."""
+        return np.where((self._row >= 0)[:, None], self._outward[self._row], 0.0)
+
+    def boundary_mesh(self):
+        """(vertices, triangles) of the boundary triangles, wound so their normals face outward."""
+        chosen = np.flatnonzero(self._boundary)
+        triangles = self._triangles[chosen]
+        corners = self.vertices[triangles]
+        normal = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+        triangles = np.where((_dot(normal, self._outward[chosen]) < 0)[:, None], triangles[:, [0, 2, 1]], triangles)
+        used, compact = np.unique(triangles, return_inverse=True)
+        return self.vertices[used], compact.reshape(-1, 3)
+
+    volume = property(lambda self: self._mass[0])
+    centre_of_mass = property(lambda self: self._mass[1])
+
+    @cached_property
+    def _mass(self):
+        """(volume, centre of mass): inside lengths along a grid of vertical rays."""
+        corners = self.vertices[self._triangles]
+        corners = np.where((self._weight < 0)[:, None, None], corners[:, [0, 2, 1]], corners)
+        closed = bool(self._closed.all())
+        rays = _RAYS if closed else _OPEN_RAYS
+        low, high = corners.min(axis=(0, 1)), corners.max(axis=(0, 1))
+        step = (high - low)[:2] / rays
+        first = low[:2] + np.array([0.5137, 0.4713]) * step  # odd offsets: rays rarely graze round-number edges
+        ray, height, jump = _crossings(corners, first, step, rays)
+        if not closed:
+            levels = np.linspace(low[2], high[2], _OPEN_STEPS + 1)
+            ray = np.r_[ray, np.repeat(np.arange(rays * rays), len(levels))]
+            height = np.r_[height, np.tile(levels, rays * rays)]
+            jump = np.r_[jump, np.zeros(rays * rays * len(levels))]
+        order = np.lexsort((height, ray))
+        ray, height, jump = ray[order], height[order], jump[order]
+        same_ray = ray[1:] == ray[:-1]
+        x, y = first[0] + (ray // rays) * step[0], first[1] + (ray % rays) * step[1]
+        if closed:
+            # The winding number of closed parts is constant between crossings, changed by each.
+            count = np.cumsum(jump)
+            before = np.r_[0, count][np.maximum.accumulate(np.where(np.r_[True, ~same_ray], np.arange(len(ray)), 0))]
+            inside = same_ray & (count - before >= 0.5)[:-1]
+        else:
+            middle = (height[1:] + height[:-1]) / 2
+            inside = same_ray & (self._tree_winding(np.column_stack([x[:-1], y[:-1], middle])) >= 0.5)
+        length = np.where(inside, height[1:] - height[:-1], 0.0)
+        volume = float(length.sum() * step[0] * step[1])
+        if volume <= 0:
+            return 0.0, (low + high) / 2
+        centre = np.array([length @ x[:-1], length @ y[:-1], length @ (height[1:] + height[:-1]) / 2]) / length.sum()
+        return volume, centre
+
+
+def _crossings(corners, first, step, rays):
+    """Where the vertical rays at first + (i, j) * step cross the triangles: ray i * rays + j,
+    height, and the change of winding number going up (-1 where the normal points up)."""
+    flat = corners[:, :, :2]
+    lowest = np.ceil((flat.min(axis=1) - first) / step).clip(0, rays).astype(np.intp)
+    highest = np.floor((flat.max(axis=1) - first) / step).clip(-1, rays - 1).astype(np.intp)
+    span = np.maximum(highest - lowest + 1, 0)
+    count = span[:, 0] * span[:, 1]
+    triangle = np.repeat(np.arange(len(corners)), count)
+    local = np.arange(len(triangle)) - np.repeat(np.cumsum(count) - count, count)
+    i, j = np.divmod(local, np.maximum(span[triangle, 1], 1)) + lowest[triangle].T
+    point = first + np.column_stack([i, j]) * step
+    a, b, c = (flat[triangle, k] for k in range(3))
+    cross = lambda u, v: u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]  # noqa: E731
+    area = cross(b - a, c - a)
+    weight_a, weight_b, weight_c = cross(c - b, point - b), cross(a - c, point - c), cross(b - a, point - a)
+    weights = np.stack([weight_a, weight_b, weight_c]) * np.sign(area)
+    hit = (area != 0) & (weights >= 0).all(axis=0)
+    z = corners[triangle, :, 2]
+    height = (weight_a * z[:, 0] + weight_b * z[:, 1] + weight_c * z[:, 2]) / np.where(area != 0, area, 1)
+    return (i * rays + j)[hit], height[hit], -np.sign(area[hit])
