@@ -71,7 +71,8 @@ def job(name, triangles, cancel_after):
     import bpy
     import handshape_addon
     handshape_addon.register()
-    from handshape_addon import api, keys
+    from handshape_addon import api
+    from handshape_addon.blender import keys
     hand = api.add_hand()
     target = make_target(triangles)
     bpy.context.view_layer.update()

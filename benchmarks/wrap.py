@@ -27,7 +27,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
-from handshape_addon.scene_geometry import BVHOverlapQuery, BVHSurface  # noqa: E402
+from handshape_addon.blender.bvh import BVHOverlapQuery, BVHSurface  # noqa: E402
 from handshape_addon.solver import load_model  # noqa: E402
 from handshape_addon.solver import wrap as wrap_solver  # noqa: E402
 from handshape_addon.solver.tolerances import WRAP_PENETRATION_TOL  # noqa: E402
@@ -146,7 +146,7 @@ def provenance():
         except (OSError, subprocess.CalledProcessError):
             return None
     # The wrap and its BVH query change often: say which version was measured.
-    status = git("status", "--porcelain", "--", "handshape_addon/solver", "handshape_addon/scene_geometry.py")
+    status = git("status", "--porcelain", "--", "handshape_addon/solver", "handshape_addon/blender/bvh.py")
     return {"commit": git("rev-parse", "HEAD"), "solver_modified": bool(status) if status is not None else None,
             "python": platform.python_version(), "numpy": np.__version__, "bpy": bpy.app.version_string,
             "machine": platform.machine(), "cpus": os.cpu_count()}

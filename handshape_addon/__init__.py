@@ -3,31 +3,26 @@
 The Blender modules load at register(), so `handshape_addon.solver` imports without bpy.
 """
 
-
-def _modules():
-    from . import operators, preferences, properties, ui
-    return (properties, preferences, operators, ui)
-
-
-_cli_handle = None
+cli_handle = None  # the `blender --command handshape` registration while the add-on is on (4.2+)
 
 
 def register():
-    global _cli_handle
+    global cli_handle
+    # bpy-only modules: importing the package (and its solver) must not need bpy.
     import bpy
 
-    from . import cli
-    for module in _modules():
-        module.register()
-    if hasattr(bpy.utils, "register_cli_command"):  # `blender --command handshape ...`, 4.2+
-        _cli_handle = bpy.utils.register_cli_command("handshape", cli.command)
+    from . import cli, registration
+    registration.register()
+    if hasattr(bpy.utils, "register_cli_command"):
+        cli_handle = bpy.utils.register_cli_command("handshape", cli.command)
 
 
 def unregister():
-    global _cli_handle
-    import bpy
-    if _cli_handle is not None:
-        bpy.utils.unregister_cli_command(_cli_handle)
-        _cli_handle = None
-    for module in reversed(_modules()):
-        module.unregister()
+    global cli_handle
+    import bpy  # bpy-only, as in register()
+
+    from . import registration
+    if cli_handle is not None:
+        bpy.utils.unregister_cli_command(cli_handle)
+        cli_handle = None
+    registration.unregister()

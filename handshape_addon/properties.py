@@ -40,6 +40,11 @@ def friction_property():
                          min=0.0, max=5.0, soft_max=1.5)
 
 
+def keep_property():
+    return IntProperty(name="Candidates", description="How many ranked grasp candidates to keep", default=5,
+                       min=1, max=20)
+
+
 def hand_length_property(**kw):
     lo, hi = HAND_LENGTH_RANGE
     # Soft limits only: a script's out-of-range value must reach the operator to be refused
@@ -63,7 +68,7 @@ class HandshapeSceneSettings(bpy.types.PropertyGroup):
     grasp: EnumProperty(name="Grasp", items=GRASP_ITEMS, default="PINCH")
     friction: friction_property()
     ranking: EnumProperty(name="Ranking", items=RANKING_ITEMS, default="EPSILON")
-    candidates: IntProperty(name="Candidates", default=5, min=1, max=20)
+    keep: keep_property()
     frame_start: IntProperty(name="Start", default=1, min=0)
     frame_end: IntProperty(name="End", default=40, min=1)
     defaults_applied: BoolProperty(name="Defaults Applied", default=False, options={"HIDDEN"},

@@ -3,7 +3,8 @@ import math
 
 import bpy
 
-from . import rig
+from .api import WRAP_MIN_FRAMES
+from .blender import rig
 from .solver import DOF_NAMES
 
 
@@ -65,9 +66,9 @@ class HANDSHAPE_PT_grasp(HandshapePanel, bpy.types.Panel):
         layout.prop(s, "grasp")
         layout.prop(s, "friction")
         layout.prop(s, "ranking")
-        layout.prop(s, "candidates")
+        layout.prop(s, "keep")
         op = layout.operator("handshape.calculate", icon="PLAY")
-        op.grasp, op.friction, op.ranking, op.candidates = s.grasp, s.friction, s.ranking, s.candidates
+        op.grasp, op.friction, op.ranking, op.keep = s.grasp, s.friction, s.ranking, s.keep
         col = layout.column(align=True)
         col.prop(s, "frame_start")
         col.prop(s, "frame_end")
@@ -81,7 +82,7 @@ class HANDSHAPE_PT_grasp(HandshapePanel, bpy.types.Panel):
         box.prop(s, "step_degrees")
         op = box.operator("handshape.wrap", icon="HAND")
         op.approach, op.direction, op.step_degrees = s.approach, s.direction, s.step_degrees
-        op.frame_start, op.frame_end = s.frame_start, max(s.frame_end, s.frame_start + 22)
+        op.frame_start, op.frame_end = s.frame_start, max(s.frame_end, s.frame_start + WRAP_MIN_FRAMES)
 
 
 class HANDSHAPE_PT_wrap_results(HandshapePanel, bpy.types.Panel):

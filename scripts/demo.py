@@ -17,8 +17,9 @@ import bpy  # noqa: E402
 from mathutils import Vector  # noqa: E402
 
 import handshape_addon  # noqa: E402
-from handshape_addon import api, rig  # noqa: E402
-from handshape_addon.preview import contact_sheet, label, render_views, render_workbench  # noqa: E402
+from handshape_addon import api  # noqa: E402
+from handshape_addon.blender import rig  # noqa: E402
+from handshape_addon.blender.preview import contact_sheet, label, render_views, render_workbench  # noqa: E402
 
 # A relaxed precision preshape: fingers curled progressively toward the little finger,
 # the thumb rolled in front of the palm toward the index pad.

@@ -1,13 +1,7 @@
+"""The operators: each reads its options, calls `api` and reports (shared behaviour in base.py)."""
+import bpy
+
 from . import grasp, hand, preview
 
-modules = (hand, grasp, preview)
-
-
-def register():
-    for m in modules:
-        m.register()
-
-
-def unregister():
-    for m in reversed(modules):
-        m.unregister()
+classes = hand.classes + grasp.classes + preview.classes
+register, unregister = bpy.utils.register_classes_factory(classes)

@@ -1,25 +1,16 @@
 """Object, grasp and animation operators: read options, call `api`, report.
 
-Calculate and Wrap are stepped solves (operators/jobs.py): progress and Esc in the GUI."""
+Calculate and Wrap are stepped solves (operators/base.py): progress and Esc in the GUI."""
 import bpy
-from bpy.props import EnumProperty, FloatVectorProperty, IntProperty
+from bpy.props import EnumProperty, FloatProperty, FloatVectorProperty, IntProperty
 
 from .. import api
-from ..properties import APPROACH_ITEMS, GRASP_ITEMS, RANKING_ITEMS, SHAPE_ITEMS, friction_property
-from .hand import _hand_poll, _object_mode_poll
-from .jobs import SteppedOperator
+from ..errors import kind_phrase, linked_message
+from ..properties import APPROACH_ITEMS, GRASP_ITEMS, RANKING_ITEMS, SHAPE_ITEMS, friction_property, keep_property
+from .base import ApiOperator, SteppedOperator, object_mode_poll, stored_grasp_poll, target_poll
 
 
-def _target_poll(cls, context):
-    if not _hand_poll(cls, context):
-        return False
-    if context.scene.handshape.target is None:
-        cls.poll_message_set("No target: click Add Object or select a mesh and click Use Selected")
-        return False
-    return True
-
-
-class HANDSHAPE_OT_add_object(bpy.types.Operator):
+class HANDSHAPE_OT_add_object(ApiOperator, bpy.types.Operator):
     """Add a box, cylinder or sphere to grasp and make it the target"""
 
     bl_idname = "handshape.add_object"
@@ -32,21 +23,13 @@ class HANDSHAPE_OT_add_object(bpy.types.Operator):
     location: FloatVectorProperty(name="Location", size=3, subtype="TRANSLATION", unit="LENGTH")
     rotation: FloatVectorProperty(name="Rotation", size=3, subtype="EULER", unit="ROTATION")
 
-    @classmethod
-    def poll(cls, context):
-        return _object_mode_poll(cls, context)
+    poll = classmethod(object_mode_poll)
 
-    def execute(self, context):
-        try:
-            obj = api.add_object(context, self.shape, tuple(self.dimensions), tuple(self.location),
-                                 tuple(self.rotation))
-        except api.HandshapeError as exc:
-            self.report({"ERROR"}, str(exc))
-            return {"CANCELLED"}
+    def act(self, context):
+        obj = api.add_object(context, self.shape, tuple(self.dimensions), tuple(self.location), tuple(self.rotation))
         d = obj.handshape.primitive_size
-        self.report({"INFO"}, f"Added {self.shape.lower()} '{obj.name}' "
-                              f"({d[0] * 100:.1f} x {d[1] * 100:.1f} x {d[2] * 100:.1f} cm) as the target")
-        return {"FINISHED"}
+        return (f"Added {self.shape.lower()} '{obj.name}' "
+                f"({d[0] * 100:.1f} x {d[1] * 100:.1f} x {d[2] * 100:.1f} cm) as the target")
 
 
 class HANDSHAPE_OT_use_selected(bpy.types.Operator):
@@ -58,23 +41,20 @@ class HANDSHAPE_OT_use_selected(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        if not _object_mode_poll(cls, context):
+        if not object_mode_poll(cls, context):
             return False
         obj = context.active_object
         if obj is None:
             cls.poll_message_set("Nothing is active: click a mesh object first")
             return False
         if obj.type != "MESH":
-            kind = obj.type.lower()
-            cls.poll_message_set(f"'{obj.name}' is {'an' if kind[0] in 'aeiou' else 'a'} {kind}, not a mesh: "
-                                 "click a mesh object first")
+            cls.poll_message_set(f"'{obj.name}' is {kind_phrase(obj.type)}, not a mesh: click a mesh object first")
             return False
         if obj.handshape.skin_of:
             cls.poll_message_set(f"'{obj.name}' is the skin of a hand: click the mesh to grasp first")
             return False
         if obj.library is not None or obj.data.library is not None:
-            cls.poll_message_set(f"'{obj.name}' is linked from a library: make it local first "
-                                 "(Object > Relations > Make Local)")
+            cls.poll_message_set(linked_message(f"'{obj.name}'"))
             return False
         return True
 
@@ -84,7 +64,7 @@ class HANDSHAPE_OT_use_selected(bpy.types.Operator):
         return {"FINISHED"}
 
 
-class HANDSHAPE_OT_clear(bpy.types.Operator):
+class HANDSHAPE_OT_clear(ApiOperator, bpy.types.Operator):
     """Remove the target added by Add Object (a mesh of your own is only untargeted)"""
 
     bl_idname = "handshape.clear"
@@ -93,21 +73,15 @@ class HANDSHAPE_OT_clear(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        if not _object_mode_poll(cls, context):
+        if not object_mode_poll(cls, context):
             return False
         if context.scene.handshape.target is None:
             cls.poll_message_set("No target to clear")
             return False
         return True
 
-    def execute(self, context):
-        try:
-            message = api.clear_target(context)
-        except api.HandshapeError as exc:
-            self.report({"ERROR"}, str(exc))
-            return {"CANCELLED"}
-        self.report({"INFO"}, message)
-        return {"FINISHED"}
+    def act(self, context):
+        return api.clear_target(context)
 
 
 class HANDSHAPE_OT_calculate(SteppedOperator, bpy.types.Operator):
@@ -120,15 +94,14 @@ class HANDSHAPE_OT_calculate(SteppedOperator, bpy.types.Operator):
     grasp: EnumProperty(name="Grasp", items=GRASP_ITEMS, default="PINCH")
     friction: friction_property()
     ranking: EnumProperty(name="Ranking", items=RANKING_ITEMS, default="EPSILON")
-    candidates: IntProperty(name="Candidates", default=5, min=1, max=20)
+    keep: keep_property()
 
-    @classmethod
-    def poll(cls, context):
-        return _target_poll(cls, context)
+    poll = classmethod(target_poll)
 
     def steps(self, context):
         s = context.scene.handshape
-        return api.calculate_steps(s.hand, s.target, self.grasp, self.friction, self.ranking, self.candidates)
+        options = api.PlanOptions(grasp=self.grasp, friction=self.friction, ranking=self.ranking, keep=self.keep)
+        return api.calculate_steps(s.hand, s.target, options)
 
     def finish(self, context, result):
         s = context.scene.handshape
@@ -139,13 +112,13 @@ class HANDSHAPE_OT_calculate(SteppedOperator, bpy.types.Operator):
                                      "higher friction or another placement of the object")
             return {"CANCELLED"}
         m = result.best.metrics
-        self.report({"INFO"}, f"{name.capitalize()} grasp of '{s.target.name}' in {result.seconds * 1000:.0f} ms: "
-                              f"epsilon {m['epsilon']:.3f}, u {m['u'] * 1000:.1f} mm, "
-                              f"{sum(c.valid for c in result.candidates)} valid of {len(result.candidates)} kept")
-        return {"FINISHED"}
+        return super().finish(context, f"{name.capitalize()} grasp of '{s.target.name}' in "
+                                       f"{result.seconds * 1000:.0f} ms: epsilon {m['epsilon']:.3f}, "
+                                       f"u {m['u'] * 1000:.1f} mm, {sum(c.valid for c in result.candidates)} valid "
+                                       f"of {len(result.candidates)} kept")
 
 
-class HANDSHAPE_OT_show_candidate(bpy.types.Operator):
+class HANDSHAPE_OT_show_candidate(ApiOperator, bpy.types.Operator):
     """Pose the hand as one of the stored grasp candidates"""
 
     bl_idname = "handshape.show_candidate"
@@ -156,27 +129,17 @@ class HANDSHAPE_OT_show_candidate(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        if not _hand_poll(cls, context):
-            return False
-        if not len(context.scene.handshape.hand.handshape.candidates):
-            cls.poll_message_set("No stored grasp: click Calculate first")
-            return False
-        return True
+        return stored_grasp_poll(cls, context, "No stored grasp: click Calculate first")
 
-    def execute(self, context):
+    def act(self, context):
         hand = context.scene.handshape.hand
-        try:
-            cand = api.apply_candidate(hand, self.index)
-        except api.HandshapeError as exc:
-            self.report({"ERROR"}, str(exc))
-            return {"CANCELLED"}
+        cand = api.apply_candidate(hand, self.index)
         state = "valid" if cand.valid else f"not valid ({cand.failures})"
-        self.report({"INFO"}, f"Candidate {self.index + 1} of {len(hand.handshape.candidates)}: {state}, "
-                              f"epsilon {cand.epsilon:.3f}, u {cand.u * 1000:.1f} mm")
-        return {"FINISHED"}
+        return (f"Candidate {self.index + 1} of {len(hand.handshape.candidates)}: {state}, "
+                f"epsilon {cand.epsilon:.3f}, u {cand.u * 1000:.1f} mm")
 
 
-class HANDSHAPE_OT_animate(bpy.types.Operator):
+class HANDSHAPE_OT_animate(ApiOperator, bpy.types.Operator):
     """Key the reach and the closing onto the active grasp candidate"""
 
     bl_idname = "handshape.animate"
@@ -188,23 +151,13 @@ class HANDSHAPE_OT_animate(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        if not _hand_poll(cls, context):
-            return False
-        if not len(context.scene.handshape.hand.handshape.candidates):
-            cls.poll_message_set("No grasp to animate: click Calculate first")
-            return False
-        return True
+        return stored_grasp_poll(cls, context, "No grasp to animate: click Calculate first")
 
-    def execute(self, context):
+    def act(self, context):
         hand = context.scene.handshape.hand
-        try:
-            worst = api.animate(hand, self.frame_start, self.frame_end, context)
-        except api.HandshapeError as exc:
-            self.report({"ERROR"}, str(exc))
-            return {"CANCELLED"}
-        self.report({"INFO"}, f"Keyed the reach of '{hand.name}' on frames {self.frame_start}-{self.frame_end} "
-                              f"(deepest skin penetration along the way {worst * 1000:.1f} mm)")
-        return {"FINISHED"}
+        worst = api.animate(hand, self.frame_start, self.frame_end, context)
+        return (f"Keyed the reach of '{hand.name}' on frames {self.frame_start}-{self.frame_end} "
+                f"(deepest skin penetration along the way {worst * 1000:.1f} mm)")
 
 
 class HANDSHAPE_OT_wrap(SteppedOperator, bpy.types.Operator):
@@ -216,14 +169,12 @@ class HANDSHAPE_OT_wrap(SteppedOperator, bpy.types.Operator):
 
     approach: EnumProperty(name="Approach", items=APPROACH_ITEMS, default="PALM_NORMAL")
     direction: FloatVectorProperty(name="Direction", size=3, subtype="DIRECTION", default=(0.0, 0.0, -1.0))
-    step_degrees: bpy.props.FloatProperty(name="Step", default=2.0, min=0.1, max=20.0,
-                                          description="Closing step before each bisection (degrees)")
+    step_degrees: FloatProperty(name="Step", default=2.0, min=0.1, max=20.0,
+                                description="Closing step before each bisection (degrees)")
     frame_start: IntProperty(name="Start", default=1)
     frame_end: IntProperty(name="End", default=60)
 
-    @classmethod
-    def poll(cls, context):
-        return _target_poll(cls, context)
+    poll = classmethod(target_poll)
 
     def steps(self, context):
         s = context.scene.handshape
@@ -242,4 +193,3 @@ class HANDSHAPE_OT_wrap(SteppedOperator, bpy.types.Operator):
 
 classes = (HANDSHAPE_OT_add_object, HANDSHAPE_OT_use_selected, HANDSHAPE_OT_clear, HANDSHAPE_OT_calculate,
            HANDSHAPE_OT_show_candidate, HANDSHAPE_OT_animate, HANDSHAPE_OT_wrap)
-register, unregister = bpy.utils.register_classes_factory(classes)

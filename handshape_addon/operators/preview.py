@@ -3,10 +3,11 @@ import bpy
 from bpy.props import EnumProperty, StringProperty
 
 from .. import api
-from .grasp import _target_poll
+from ..errors import HandshapeError
+from .base import ApiOperator, target_poll
 
 
-class HANDSHAPE_OT_render_preview(bpy.types.Operator):
+class HANDSHAPE_OT_render_preview(ApiOperator, bpy.types.Operator):
     """Render the hand and its target (Workbench) from the front, side and top into one PNG"""
 
     bl_idname = "handshape.render_preview"
@@ -17,24 +18,15 @@ class HANDSHAPE_OT_render_preview(bpy.types.Operator):
     views: EnumProperty(name="Views", options={"ENUM_FLAG"}, default={"FRONT", "SIDE", "TOP"},
                         items=(("FRONT", "Front", ""), ("SIDE", "Side", ""), ("TOP", "Top", "")))
 
-    @classmethod
-    def poll(cls, context):
-        return _target_poll(cls, context)
+    poll = classmethod(target_poll)
 
-    def execute(self, context):
+    def act(self, context):
         s = context.scene.handshape
         if self.filepath.startswith("//") and not bpy.data.filepath:
-            self.report({"ERROR"}, f"The file is not saved, so '{self.filepath}' has no folder: save the .blend "
-                                   "first or give an absolute path")
-            return {"CANCELLED"}
-        try:
-            path = api.render_preview(s.hand, s.target, bpy.path.abspath(self.filepath), self.views, context)
-        except api.HandshapeError as exc:
-            self.report({"ERROR"}, str(exc))
-            return {"CANCELLED"}
-        self.report({"INFO"}, f"Preview written to {path}")
-        return {"FINISHED"}
+            raise HandshapeError(f"The file is not saved, so '{self.filepath}' has no folder: save the .blend "
+                                 "first or give an absolute path")
+        path = api.render_preview(s.hand, s.target, bpy.path.abspath(self.filepath), self.views, context)
+        return f"Preview written to {path}"
 
 
 classes = (HANDSHAPE_OT_render_preview,)
-register, unregister = bpy.utils.register_classes_factory(classes)

@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .mesh_topology import (edge_normal_sums, edge_topology, open_edges, principal_extents, shell_centre,
+                            signed_volumes, solid_centre, used_vertices, vertex_normal_sums)
 from .surface import Surface, _normalize
 
 # Where on its triangle a closest point lies; indexes the per-triangle pseudo-normal table.
@@ -187,7 +189,7 @@ class MeshSurface(Surface):
     kind = "MESH"
 
     def __init__(self, vertices, triangles, neighbours=8):
-        from scipy.spatial import cKDTree
+        from scipy.spatial import cKDTree  # scipy only once a mesh is measured: the solver imports without it
 
         vertices, triangles = _validated(vertices, triangles)
         self.warnings: list[str] = []
@@ -206,10 +208,10 @@ class MeshSurface(Surface):
             self.warnings.append(f"dropped {_count(np.count_nonzero(~keep), 'zero-area triangle')}")
             triangles, corners, cross, double_area = triangles[keep], corners[keep], cross[keep], double_area[keep]
 
-        used = vertices[np.unique(triangles)]
+        used = vertices[used_vertices(triangles, len(vertices))]
         origin = used.mean(axis=0)
         relative = corners - origin
-        tetra_volumes = np.einsum("ij,ij->i", relative[:, 0], np.cross(relative[:, 1], relative[:, 2])) / 6.0
+        tetra_volumes = signed_volumes(relative)
         self.volume = float(tetra_volumes.sum())
         if self.volume < 0:
             triangles, corners, relative = triangles[:, [0, 2, 1]], corners[:, [0, 2, 1]], relative[:, [0, 2, 1]]
@@ -225,15 +227,11 @@ class MeshSurface(Surface):
         self._feature_normals = self._pseudo_normals(corners, edge_of_triangle).reshape(-1, 3)
 
         if self.closed and self.volume > 1e-9 * diagonal ** 3:
-            # Each triangle closes a tetrahedron with the origin; their centroids weighted by volume.
-            tetra_centroids = relative.sum(axis=1) / 4
-            self.centre_of_mass = origin + (tetra_volumes[:, None] * tetra_centroids).sum(axis=0) / self.volume
+            self.centre_of_mass = solid_centre(origin, relative, tetra_volumes, self.volume)
         else:
-            self.centre_of_mass = (self.face_areas[:, None] * corners.sum(axis=1)).sum(axis=0) / (3 * self.area)
+            self.centre_of_mass = shell_centre(corners, self.face_areas, self.area)
         self.torque_scale = float(np.linalg.norm(used - self.centre_of_mass, axis=1).max())
-        centred = used - origin
-        _, axes = np.linalg.eigh(centred.T @ centred)
-        self.extents = np.sort(np.ptp(centred @ axes, axis=0))[::-1]
+        self.extents = principal_extents(used)
         self.bounds = (used.min(axis=0), used.max(axis=0))
 
         a, ab, ac = corners[:, 0], corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]
@@ -256,40 +254,31 @@ class MeshSurface(Surface):
     def _read_topology(self, n_vertices):
         """Sets closed and holes, warns about non-manifold edges and inconsistent winding, and
         returns the undirected edge id of each triangle's edges AB, BC, CA."""
-        directed = self.triangles[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
-        undirected = np.sort(directed, axis=1)
-        _, edge_id, uses = np.unique(undirected[:, 0] * n_vertices + undirected[:, 1],
-                                     return_inverse=True, return_counts=True)
-        edge_id = edge_id.reshape(-1)
-        self.holes = int(np.count_nonzero(uses == 1))
-        non_manifold = int(np.count_nonzero(uses > 2))
+        edge_id, uses = edge_topology(self.triangles, n_vertices)
+        self.holes, non_manifold = open_edges(uses)
         self.closed = self.holes == 0 and non_manifold == 0
         if self.holes:
             self.warnings.append(f"the mesh is open: {_count(self.holes, 'boundary edge')}")
         if non_manifold:
             self.warnings.append(f"{_count(non_manifold, 'edge')} shared by more than two triangles")
-        shared_by_two = uses[edge_id] == 2
+        shared_by_two = uses[edge_id.ravel()] == 2
+        directed = self.triangles[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
         keys = directed[shared_by_two, 0] * n_vertices + directed[shared_by_two, 1]
         same_way = len(keys) - len(np.unique(keys))
         if same_way:
             self.warnings.append(f"{_count(same_way, 'edge')} with the same direction in both triangles: the winding "
                                  "is inconsistent, so inside and outside are unreliable near them")
-        return edge_id.reshape(-1, 3)
+        return edge_id
 
     def _pseudo_normals(self, corners, edge_of_triangle):
         """(F, 7, 3): per triangle the normals of its face, edges AB, BC, CA and vertices A, B, C."""
         face = self.face_normals
-        edge_sums = np.column_stack([np.bincount(edge_of_triangle.ravel(), np.repeat(face[:, i], 3))
-                                     for i in range(3)])
-        edge = _normalize(edge_sums[edge_of_triangle])
+        edge = _normalize(edge_normal_sums(face, edge_of_triangle)[edge_of_triangle])
         to_next = corners[:, [1, 2, 0]] - corners
         to_previous = corners[:, [2, 0, 1]] - corners
         angle = np.arctan2(np.linalg.norm(np.cross(to_next, to_previous), axis=2),
                            np.einsum("fki,fki->fk", to_next, to_previous))
-        weighted = angle[..., None] * face[:, None, :]
-        vertex_sums = np.column_stack([np.bincount(self.triangles.ravel(), weighted[..., i].ravel(), len(self.vertices))
-                                       for i in range(3)])
-        vertex = _normalize(vertex_sums[self.triangles])
+        vertex = _normalize(vertex_normal_sums(self.triangles, angle, face, len(self.vertices))[self.triangles])
         return np.concatenate([face[:, None, :], edge, vertex], axis=1)
 
     def _squared_distances(self, points, triangle):

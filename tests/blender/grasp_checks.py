@@ -14,7 +14,8 @@ import numpy as np
 from mathutils import Vector
 from mathutils.bvhtree import BVHTree
 
-from handshape_addon import api, rig
+from handshape_addon import api
+from handshape_addon.blender import rig
 
 TESSELLATION = 0.25e-3
 

@@ -31,7 +31,8 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 from blender_helpers import full_state, state_diff  # noqa: E402
-from handshape_addon import api, rig  # noqa: E402
+from handshape_addon import api  # noqa: E402
+from handshape_addon.blender import rig  # noqa: E402
 from handshape_addon.solver import DOF_NAMES, load_model, precision  # noqa: E402
 from handshape_addon.solver import wrap as wrap_solver  # noqa: E402
 

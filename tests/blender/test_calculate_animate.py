@@ -6,7 +6,8 @@ import pytest
 
 from blender_helpers import scene_state
 from grasp_checks import joint_limits_hold, measure
-from handshape_addon import api, keys
+from handshape_addon import api
+from handshape_addon.blender import keys
 from handshape_addon.solver import DOF_NAMES
 
 
@@ -36,6 +37,17 @@ def test_calculate_poses_hand_and_stores_candidates():
         world = target.matrix_world @ __import__("mathutils").Vector(c.point_local)
         assert (world - __import__("mathutils").Vector(c.point)).length < 1e-6
     assert 0 < cand.epsilon < 1 and cand.u < 0.03 and cand.force_closure
+
+
+def test_plan_options_and_keywords_plan_the_same():
+    hand = api.add_hand()
+    target = api.add_object(shape="SPHERE", dimensions=(0.045,) * 3, location=(0.3, 0.05, 0.0))
+    by_keywords = api.plan(hand, target, "TRIPOD", friction=0.8, keep=2, seed=1)
+    by_options = api.plan(hand, target, api.PlanOptions(grasp="TRIPOD", friction=0.8, keep=2, seed=1))
+    assert by_options.valid and 1 <= len(by_options.candidates) <= 2
+    assert [c.angles.tolist() for c in by_options.candidates] == [c.angles.tolist() for c in by_keywords.candidates]
+    assert bpy.ops.handshape.calculate(grasp="PINCH", keep=1) == {"FINISHED"}
+    assert len(hand.handshape.candidates) == 1
 
 
 def test_candidates_survive_save_reload_and_step(tmp_path):

@@ -35,7 +35,7 @@ def test_blend_input(tmp_path):
     bpy.ops.wm.save_as_mainfile(filepath=str(src))
     del hand
     preview = [] if REAL_BLENDER else ["--preview", str(tmp_path / "out.png")]
-    status = cli.run(["grasp", "--input", str(src), "--object", "Cup", "--type", "TRIPOD", "--output",
+    status = cli.command(["grasp", "--input", str(src), "--object", "Cup", "--type", "TRIPOD", "--output",
                       str(tmp_path / "out.blend"), "--json", str(tmp_path / "out.json"), *preview])
     assert status == 0
     record = json.loads((tmp_path / "out.json").read_text())
@@ -51,11 +51,11 @@ def test_blend_input(tmp_path):
 
 def test_mesh_file_and_folder_batch(tmp_path):
     write_meshes(tmp_path / "in")
-    status = cli.run(["grasp", "--input", str(tmp_path / "in" / "can.stl"), "--type", "WRAP", "--json",
+    status = cli.command(["grasp", "--input", str(tmp_path / "in" / "can.stl"), "--type", "WRAP", "--json",
                       str(tmp_path / "can.json")])
     record = json.loads((tmp_path / "can.json").read_text())
     assert status == 0 and record["valid"] and record["contact_ratio"] >= 0.7 and record["penetration"] <= 0.5e-3
-    status = cli.run(["grasp", "--input", str(tmp_path / "in"), "--type", "PINCH", "--output", str(tmp_path / "out"),
+    status = cli.command(["grasp", "--input", str(tmp_path / "in"), "--type", "PINCH", "--output", str(tmp_path / "out"),
                       "--json", str(tmp_path / "out" / "all.jsonl")])
     lines = [json.loads(line) for line in (tmp_path / "out" / "all.jsonl").read_text().splitlines()]
     assert status == 1  # one input could not be read
@@ -78,7 +78,7 @@ def test_blender_command_is_registered():
     assert cli.command  # the function `blender --command handshape` calls
     import handshape_addon
     if hasattr(bpy.utils, "register_cli_command"):
-        assert handshape_addon._cli_handle is not None
+        assert handshape_addon.cli_handle is not None
 
 
 @needs_render

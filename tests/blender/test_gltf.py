@@ -3,7 +3,8 @@ import bpy
 import numpy as np
 import pytest
 
-from handshape_addon import api, keys, rig
+from handshape_addon import api
+from handshape_addon.blender import keys, rig
 
 DISTAL = [f"{d}_distal.R" for d in ("thumb", "index", "middle", "ring", "little")]
 

@@ -48,7 +48,7 @@ def leftovers(package):
 
 def cli_handle(package):
     return getattr(sys.modules[package + ".handshape_addon" if package.startswith("bl_ext") else package],
-                   "_cli_handle", None)
+                   "cli_handle", None)
 
 
 def check_removed(handle):
@@ -71,7 +71,7 @@ def test_register_unregister_twenty_times_leaves_nothing_behind():
         handle = cli_handle("handshape_addon")
         handshape_addon.unregister()
         assert leftovers("handshape_addon") == []
-        assert handshape_addon._cli_handle is None
+        assert handshape_addon.cli_handle is None
         check_removed(handle)
         handshape_addon.register()
         check_working()

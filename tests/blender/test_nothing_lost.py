@@ -6,7 +6,8 @@ import bpy
 import pytest
 
 from blender_helpers import deep_file_state, state_diff
-from handshape_addon import api, keys, rig
+from handshape_addon import api
+from handshape_addon.blender import keys, pose, results, rig
 
 REAL_BLENDER = "site-packages" not in bpy.__file__
 BONE = 'pose.bones["index_proximal.R"]'
@@ -197,8 +198,8 @@ def _fail_after(monkeypatch, module, name, calls):
 
 @pytest.mark.parametrize("job, module, name, calls", [
     ("animate", keys, "insert", 100), ("animate", keys, "set_interpolation", 1),
-    ("wrap", keys, "insert", 300), ("wrap", api, "set_wrist", 5),
-    ("calculate", api, "set_wrist", 1), ("calculate", api, "_vec", 7),
+    ("wrap", keys, "insert", 300), ("wrap", pose, "set_wrist", 5),
+    ("calculate", pose, "set_wrist", 1), ("calculate", results, "Vector", 7),
 ])
 def test_a_write_failing_half_way_changes_nothing(monkeypatch, job, module, name, calls):
     hand, target, _ = user_scene()

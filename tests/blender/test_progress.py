@@ -6,7 +6,8 @@ import bpy
 import pytest
 
 from blender_helpers import scene_state
-from handshape_addon import api, keys
+from handshape_addon import api
+from handshape_addon.blender import keys
 from handshape_addon.solver import DOF_NAMES
 
 

@@ -4,7 +4,8 @@ import bpy
 import numpy as np
 import pytest
 
-from handshape_addon import api, rig
+from handshape_addon import api
+from handshape_addon.blender import rig
 from handshape_addon.solver import DOF_INDEX, DOF_NAMES, FINGERS, forward_kinematics, rig_layout
 
 

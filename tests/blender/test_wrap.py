@@ -4,7 +4,8 @@ import pytest
 
 from blender_helpers import scene_state
 from grasp_checks import TESSELLATION, joint_limits_hold, measure
-from handshape_addon import api, keys
+from handshape_addon import api
+from handshape_addon.blender import keys
 from handshape_addon.solver import FINGERS
 from handshape_addon.solver.tolerances import WRAP_PENETRATION_TOL as PENETRATION_TOL
 

@@ -7,7 +7,9 @@ other objects keep theirs.
 """
 from __future__ import annotations
 
+from bpy_extras import anim_utils
 
+from . import pose
 
 
 def action_fcurves(obj):
@@ -18,7 +20,6 @@ def action_fcurves(obj):
     action = ad.action
     slot = getattr(ad, "action_slot", None)
     if slot is not None:
-        from bpy_extras import anim_utils
         channelbag = anim_utils.action_get_channelbag_for_slot(action, slot)
         return list(channelbag.fcurves) if channelbag is not None else []
     return list(action.fcurves)
@@ -28,7 +29,6 @@ def remove_fcurve(obj, fcurve):
     ad = obj.animation_data
     slot = getattr(ad, "action_slot", None)
     if slot is not None:
-        from bpy_extras import anim_utils
         anim_utils.action_get_channelbag_for_slot(ad.action, slot).fcurves.remove(fcurve)
     else:
         ad.action.fcurves.remove(fcurve)
@@ -74,3 +74,30 @@ def set_interpolation(obj, data_paths, frame_start, frame_end, interpolation):
             for k in fc.keyframe_points:
                 if frame_start - 1e-6 <= k.co.x <= frame_end + 1e-6:
                     k.interpolation = interpolation
+
+
+def key_poses(hand, schedule, frame_start, frame_end):
+    """Replace the hand's joint and root keys in the frame range by `schedule` (solver.animation.Key:
+    frame, joint angles in radians, wrist 4x4 in armature space), interpolated linearly.
+
+    Every channel interpolates linearly between its keys: that is the motion the path was
+    checked on (Bezier easing would move the fingers differently between keys and could
+    bring them into the object). Animators can ease it in the Graph Editor.
+    """
+    channels = channels_of(hand, [pb.name for pb in hand.pose.bones])
+    clear_range(hand, channels, frame_start, frame_end)
+    root = pose.root(hand)
+    quat_prev = None
+    for key in schedule:
+        pose.set_radians(hand, key.angles)
+        pose.set_wrist(hand, [list(r) for r in key.wrist])
+        if quat_prev is not None and quat_prev.dot(root.rotation_quaternion) < 0:
+            root.rotation_quaternion = -root.rotation_quaternion  # keep the shorter way round
+        quat_prev = root.rotation_quaternion.copy()
+        for pb in hand.pose.bones:
+            if pb == root:
+                insert(hand, pb, "location", key.frame)
+                insert(hand, pb, "rotation_quaternion", key.frame)
+            else:
+                insert(hand, pb, "rotation_euler", key.frame)
+    set_interpolation(hand, channels, frame_start, frame_end, "LINEAR")

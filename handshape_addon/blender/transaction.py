@@ -17,6 +17,8 @@ from contextlib import contextmanager
 
 import bpy
 
+from ..errors import HandshapeError, half_way_message
+
 POSE_CHANNELS = ("location", "rotation_quaternion", "rotation_euler", "rotation_axis_angle", "scale")
 
 
@@ -121,7 +123,6 @@ class _HandSnapshot:
 @contextmanager
 def hand_write(hand, what, context=None):
     """Run a block that writes to `hand`; if it raises, undo its writes and raise a HandshapeError."""
-    from .api import HandshapeError
     snapshot = _HandSnapshot(hand, (context or bpy.context).scene)
     try:
         yield
@@ -129,6 +130,5 @@ def hand_write(hand, what, context=None):
         snapshot.restore()
         if isinstance(exc, HandshapeError) or not isinstance(exc, Exception):
             raise
-        raise HandshapeError(f"{what} failed half-way: nothing was changed ({type(exc).__name__}: {exc})") \
-            from exc
+        raise HandshapeError(half_way_message(what, exc)) from exc
     snapshot.discard()

@@ -5,9 +5,9 @@ from __future__ import annotations
 import bpy
 from mathutils import Matrix, Vector
 
-from .solver import rig_layout
-from .solver.geometry import capsule_mesh
-from .solver.model import DOF_INDEX, HandModel
+from ..solver import rig_layout
+from ..solver.geometry import capsule_mesh
+from ..solver.model import DOF_INDEX, HandModel
 
 LIMIT_CONSTRAINT = "Joint limits"
 DIP_CONSTRAINT = "DIP coupling"
@@ -70,30 +70,8 @@ def _build(context, model, name, location, created):
         obj.select_set(False)
     context.view_layer.objects.active = arm
     arm.select_set(True)
-    bpy.ops.object.mode_set(mode="EDIT")
-    try:
-        for spec in specs:
-            eb = arm_data.edit_bones.new(spec.name)
-            eb.head = (0.0, 0.0, 0.0)
-            eb.tail = (0.0, spec.length, 0.0)
-            eb.matrix = _matrix(spec)
-            eb.use_deform = spec.radius is not None
-            if spec.parent:
-                eb.parent = arm_data.edit_bones[spec.parent]
-                eb.use_connect = spec.connected
-    finally:
-        bpy.ops.object.mode_set(mode="OBJECT")
-
-    collections = {}
-    for spec in specs:
-        label = rig_layout.DIGIT_LABELS.get(spec.digit, "Hand")
-        if label not in collections:
-            collections[label] = arm_data.collections.new(label)
-        bone = arm_data.bones[spec.name]
-        collections[label].assign(bone)
-        bone.color.palette = DIGIT_PALETTES[spec.digit]
-        if spec.radius is not None:
-            bone["radius"] = spec.radius
+    _add_bones(arm_data, specs)
+    _sort_bones(arm_data, specs)
 
     arm[DIP_PROPERTY] = True
     arm.id_properties_ui(DIP_PROPERTY).update(
@@ -116,6 +94,37 @@ def _build(context, model, name, location, created):
     hs.side = model.side
     hs.rig_file = model.source
     return arm
+
+
+def _add_bones(arm_data, specs):
+    """The bones in Edit Mode, parents looked up by name: EditBones do not outlive the mode."""
+    bpy.ops.object.mode_set(mode="EDIT")
+    try:
+        for spec in specs:
+            eb = arm_data.edit_bones.new(spec.name)
+            eb.head = (0.0, 0.0, 0.0)
+            eb.tail = (0.0, spec.length, 0.0)
+            eb.matrix = _matrix(spec)
+            eb.use_deform = spec.radius is not None
+            if spec.parent:
+                eb.parent = arm_data.edit_bones[spec.parent]
+                eb.use_connect = spec.connected
+    finally:
+        bpy.ops.object.mode_set(mode="OBJECT")
+
+
+def _sort_bones(arm_data, specs):
+    """Bone collections and colours by digit, and each skin's radius on its bone."""
+    collections = {}
+    for spec in specs:
+        label = rig_layout.DIGIT_LABELS.get(spec.digit, "Hand")
+        if label not in collections:
+            collections[label] = arm_data.collections.new(label)
+        bone = arm_data.bones[spec.name]
+        collections[label].assign(bone)
+        bone.color.palette = DIGIT_PALETTES[spec.digit]
+        if spec.radius is not None:
+            bone["radius"] = spec.radius
 
 
 def _setup_pose_bone(arm, spec, model):

@@ -6,6 +6,7 @@ import math
 import tempfile
 from pathlib import Path
 
+import bmesh
 import bpy
 import numpy as np
 from mathutils import Vector
@@ -97,7 +98,6 @@ def contact_sheet(paths_by_row, out_path):
 
 def _markers(scene, points, radius=0.0025):
     mesh = bpy.data.meshes.new("Contact Marker")
-    import bmesh
     bm = bmesh.new()
     bmesh.ops.create_uvsphere(bm, u_segments=12, v_segments=6, radius=radius)
     bm.to_mesh(mesh)

@@ -1,0 +1,64 @@
+"""What the numpy and the BVH mesh surfaces both measure of a triangle mesh: which vertices
+it uses, its principal extents, its edges, volume, centre of mass and pseudo-normal sums.
+
+Pure numpy, no bpy; every function keeps the operation order its callers always had, so
+both surfaces give the same numbers bit for bit.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+def used_vertices(triangles, n_vertices):
+    """Mask of the vertices some triangle uses (linear time: no sort of the corners)."""
+    mask = np.zeros(n_vertices, bool)
+    mask[np.asarray(triangles).ravel()] = True
+    return mask
+
+
+def principal_extents(points):
+    """The spans of `points` along their principal axes, largest first."""
+    centred = points - points.mean(axis=0)
+    _, axes = np.linalg.eigh(centred.T @ centred)
+    return np.sort(np.ptp(centred @ axes, axis=0))[::-1]
+
+
+def signed_volumes(relative):
+    """Signed volume of the tetrahedron each triangle closes with the origin; `relative` (F, 3, 3)
+    holds the corners relative to that origin. Positive for triangles wound outward."""
+    return np.einsum("ij,ij->i", relative[:, 0], np.cross(relative[:, 1], relative[:, 2])) / 6.0
+
+
+def edge_topology(triangles, n_vertices):
+    """(the undirected edge id of each triangle's edges AB, BC, CA (F, 3), how many triangles use each edge)."""
+    edges = np.sort(triangles[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+    _, edge_id, uses = np.unique(edges[:, 0] * n_vertices + edges[:, 1], return_inverse=True, return_counts=True)
+    return edge_id.reshape(-1, 3), uses
+
+
+def open_edges(uses):
+    """(boundary edges, edges shared by more than two triangles): both zero for a closed mesh."""
+    return int(np.count_nonzero(uses == 1)), int(np.count_nonzero(uses > 2))
+
+
+def solid_centre(origin, relative, tetra, volume):
+    """Centre of mass of a closed mesh's solid: the centroids of the tetrahedra its triangles close
+    with `origin`, weighted by their signed volumes `tetra` (which sum to `volume`)."""
+    return origin + (tetra[:, None] * (relative.sum(axis=1) / 4)).sum(axis=0) / volume
+
+
+def shell_centre(corners, face_areas, area):
+    """Centre of mass of the surface itself (for an open mesh): triangle centroids weighted by area."""
+    return (face_areas[:, None] * corners.sum(axis=1)).sum(axis=0) / (3 * area)
+
+
+def edge_normal_sums(face_normals, edge_id):
+    """(E, 3): per edge the sum of the normals of the triangles sharing it (the edge pseudo-normal, unnormalised)."""
+    return np.column_stack([np.bincount(edge_id.ravel(), np.repeat(face_normals[:, i], 3)) for i in range(3)])
+
+
+def vertex_normal_sums(triangles, corner_angles, face_normals, n_vertices):
+    """(V, 3): per vertex the normals of its triangles weighted by their angles there (the vertex
+    pseudo-normal of Baerentzen and Aanaes 2005, unnormalised)."""
+    return np.column_stack([np.bincount(triangles.ravel(), (corner_angles * face_normals[:, None, i]).ravel(),
+                                        n_vertices) for i in range(3)])
