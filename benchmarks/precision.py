@@ -91,7 +91,7 @@ def mesh_surface(vertices, triangles):
     """Blender's BVH-backed surface when bpy is importable (the SPEC's targets are for the bpy
     module, where Handshape plans on it), else the pure-numpy MeshSurface."""
     try:
-        from handshape_addon.scene_geometry import BVHSurface
+        from handshape_addon.blender.bvh import BVHSurface
     except ImportError:
         return MeshSurface(vertices, triangles)
     return BVHSurface(vertices, triangles)
