@@ -21,14 +21,15 @@ from functools import cached_property
 
 import numpy as np
 
+from .mesh_topology import signed_volumes, solid_centre
 from .progress import run
 
 BETA = 2.0  # a node is far when the query is more than BETA radii away (Barill's accuracy)
 _POINT_BLOCK = 2048  # queries per traversal, so its (point, node) pairs stay a few MB
 _SAMPLE_BLOCK = 8192  # boundary samples between two progress steps
 _LEAF, _CAVITY_SAMPLES = 8, 9  # triangles a leaf; faces of a part the cavity test looks past
-_RAYS = 256  # per axis of the volume's ray grid when every part is closed
-_OPEN_RAYS, _OPEN_STEPS = 64, 32  # an open part's solid is sampled along the rays, not counted
+_RAYS = 128  # per axis of the volume's ray grid when the closed parts overlap
+_OPEN_RAYS = 64  # rays per axis when a part is open: a winding query per stretch between crossings
 _SUB_CENTROIDS = np.array([[4, 1, 1], [1, 4, 1], [1, 1, 4]]) / 6.0  # corner sub-triangles' centroids
 
 
@@ -258,10 +259,12 @@ class Solid:
     (it bounds the solid: just off its two sides, at its centroid or at one of its three
     corner sub-triangles' centroids, one side is inside and the other not) and `outward`
     (its unit normal toward the outside; for a buried triangle its part's outward; zero for a
-    dropped or cancelled one). `volume` and `centre_of_mass` of the union are measured along a grid of
-    vertical rays: exact along each, so the error is that of the 2D midpoint rule (about
-    1e-3 relative for a box at 256 x 256 rays; an open part's solid, sampled at 32 heights
-    on 64 x 64 rays, about 1e-2). `Solid.steps(...)` builds one as a progress generator.
+    dropped or cancelled one). `volume` and `centre_of_mass` of the union: exact by the
+    divergence theorem for closed parts that bury nothing of each other; otherwise along a grid
+    of vertical rays, exact along each, so the error is that of the 2D midpoint rule (about
+    2e-3 relative for a box at 128 x 128 rays; an open part's solid, decided at the middle of
+    each stretch between crossings on 64 x 64 rays, about 1e-2). `Solid.steps(...)` builds one
+    as a progress generator.
 
     A triangle of a closed part whose box meets no other part's box is boundary without a
     query: the others add nothing there. That is exact unless the part passes through itself.
@@ -397,16 +400,24 @@ class Solid:
         corners = self.vertices[self._triangles]
         corners = np.where((self._weight < 0)[:, None, None], corners[:, [0, 2, 1]], corners)
         closed = bool(self._closed.all())
+        if closed and self._boundary.all():
+            # Closed parts that bury nothing of each other: exact, by the divergence theorem.
+            origin = corners.reshape(-1, 3).mean(axis=0)
+            tetra = signed_volumes(corners - origin)
+            volume = float(tetra.sum())
+            if volume > 0:
+                return volume, solid_centre(origin, corners - origin, tetra, volume)
         rays = _RAYS if closed else _OPEN_RAYS
         low, high = corners.min(axis=(0, 1)), corners.max(axis=(0, 1))
         step = (high - low)[:2] / rays
         first = low[:2] + np.array([0.5137, 0.4713]) * step  # odd offsets: rays rarely graze round-number edges
         ray, height, jump = _crossings(corners, first, step, rays)
         if not closed:
-            levels = np.linspace(low[2], high[2], _OPEN_STEPS + 1)
-            ray = np.r_[ray, np.repeat(np.arange(rays * rays), len(levels))]
-            height = np.r_[height, np.tile(levels, rays * rays)]
-            jump = np.r_[jump, np.zeros(rays * rays * len(levels))]
+            # The box's floor and ceiling end the first and last stretch of every ray, so a
+            # missing face (an open top) still leaves a stretch to decide.
+            ray = np.r_[ray, np.repeat(np.arange(rays * rays), 2)]
+            height = np.r_[height, np.tile([low[2], high[2]], rays * rays)]
+            jump = np.r_[jump, np.zeros(2 * rays * rays)]
         order = np.lexsort((height, ray))
         ray, height, jump = ray[order], height[order], jump[order]
         same_ray = ray[1:] == ray[:-1]
@@ -417,8 +428,12 @@ class Solid:
             before = np.r_[0, count][np.maximum.accumulate(np.where(np.r_[True, ~same_ray], np.arange(len(ray)), 0))]
             inside = same_ray & (count - before >= 0.5)[:-1]
         else:
+            # An open part's winding varies between crossings: decided at the middle of each
+            # stretch between two of them (one query a stretch, where the rays pass the solid).
             middle = (height[1:] + height[:-1]) / 2
-            inside = same_ray & (self._tree_winding(np.column_stack([x[:-1], y[:-1], middle])) >= 0.5)
+            inside = np.zeros(len(middle), bool)
+            stretch = np.flatnonzero(same_ray)
+            inside[stretch] = self._tree_winding(np.column_stack([x[:-1], y[:-1], middle])[stretch]) >= 0.5
         length = np.where(inside, height[1:] - height[:-1], 0.0)
         volume = float(length.sum() * step[0] * step[1])
         if volume <= 0:
