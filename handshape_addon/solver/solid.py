@@ -1,11 +1,7 @@
 """The solid of a triangle soup (SPEC 10): inside where the generalized winding number is >= 1/2.
 
-w(q), the triangles' signed solid angles summed over 4 pi (Jacobson et al. 2013), is 1 inside a
-closed outward-wound surface and 0 outside; overlapping parts add up, a hole leaves w near 1
-deep inside. It is evaluated as Barill et al. 2018 do: a binary tree of median splits keeps per
-node the area-weighted centroid c, a radius r, the area vector sum N and M = sum a (x - c)^T;
-a node more than BETA * r away contributes its second-order expansion, nearer ones open down to
-leaves of exact solid angles (Van Oosterom and Strackee 1983).
+The winding number (solver/winding.py) is 1 inside a closed outward-wound surface and 0
+outside; overlapping parts add up, a hole leaves it near 1 deep inside.
 
 First the soup is cleaned: coincident vertices merge, zero-area triangles drop, duplicates count
 once, a triangle and its reverse cancel (an internal double wall). A *part* is the triangles
@@ -23,51 +19,14 @@ import numpy as np
 
 from .mesh_topology import signed_volumes, solid_centre
 from .progress import run
+from .winding import WindingTree, dot
 
-BETA = 2.0  # a node is far when the query is more than BETA radii away (Barill's accuracy)
 _POINT_BLOCK = 2048  # queries per traversal, so its (point, node) pairs stay a few MB
 _SAMPLE_BLOCK = 8192  # boundary samples between two progress steps
-_LEAF, _CAVITY_SAMPLES = 8, 9  # triangles a leaf; faces of a part the cavity test looks past
+_CAVITY_SAMPLES = 9  # faces of a part the cavity test looks past
 _RAYS = 128  # per axis of the volume's ray grid when the closed parts overlap
 _OPEN_RAYS = 64  # rays per axis when a part is open: a winding query per stretch between crossings
 _SUB_CENTROIDS = np.array([[4, 1, 1], [1, 4, 1], [1, 1, 4]]) / 6.0  # corner sub-triangles' centroids
-
-
-def _dot(u, v):
-    return np.einsum("ij,ij->i", u, v)
-
-
-def _solid_angles(corners, points):
-    """Signed solid angles of triangles (n, 3, 3) seen from points (n, 3): Van Oosterom-Strackee."""
-    a, b, c = np.moveaxis(corners - points[:, None, :], 1, 0)
-    la, lb, lc = (np.sqrt(_dot(v, v)) for v in (a, b, c))
-    det = _dot(a, np.cross(b, c))
-    return 2 * np.arctan2(det, la * lb * lc + _dot(a, b) * lc + _dot(a, c) * lb + _dot(b, c) * la)
-
-
-def _median_order(points, depth):
-    """An order of points in which each node's index range, level by level, splits at its
-    median along its widest axis: points stay sorted along each axis within every node, and
-    a split is a stable partition of those three orders (no sort after the first)."""
-    n, position = len(points), np.arange(len(points))
-    by_axis = [np.argsort(points[:, k], kind="stable") for k in range(3)]
-    for level in range(depth):
-        starts = np.arange(2 ** level) * n // 2 ** level
-        ends, middle = np.r_[starts[1:], n], (2 * np.arange(2 ** level) + 1) * n // 2 ** (level + 1)
-        axis = np.argmax([points[by_axis[k][ends - 1], k] - points[by_axis[k][starts], k] for k in range(3)], axis=0)
-        node = np.repeat(np.arange(2 ** level), ends - starts)
-        left = np.empty(n, bool)
-        for k in range(3):
-            left[by_axis[k][axis[node] == k]] = (position < middle[node])[axis[node] == k]
-        for k in range(3):
-            goes_left = left[by_axis[k]]
-            rank_left = np.cumsum(goes_left)
-            rank_left -= np.r_[0, rank_left][starts][node] + 1
-            reordered = np.empty(n, np.intp)
-            reordered[np.where(goes_left, starts[node] + rank_left, middle[node] + position - starts[node] - rank_left - 1)] \
-                = by_axis[k]
-            by_axis[k] = reordered
-    return by_axis[0]
 
 
 def _unique_rows(rows):
@@ -143,117 +102,6 @@ def _parts(triangles, n_vertices):
     return part, as_given > flipped, closed[part]
 
 
-def _subdivided(corners):
-    """Triangles far longer than most split into four at their midpoints (the same solid
-    angles) with the input triangle of each piece: else a node holding one big triangle among
-    small ones is near every query and opens to its leaves."""
-    longest = np.linalg.norm(corners - np.roll(corners, 1, axis=1), axis=2).max(axis=1)
-    limit = max(4 * float(np.median(longest)), float(np.linalg.norm(np.ptp(corners.reshape(-1, 3), axis=0))) / 64)
-    parent = np.arange(len(corners))
-    while (longest > limit).any():
-        big = longest > limit
-        a, b, c = np.moveaxis(corners[big], 1, 0)
-        ab, bc, ca = (a + b) / 2, (b + c) / 2, (c + a) / 2
-        pieces = np.stack([np.stack(t, axis=1) for t in ((a, ab, ca), (ab, b, bc), (ca, bc, c), (ab, bc, ca))], axis=1)
-        corners = np.concatenate([corners[~big], pieces.reshape(-1, 3, 3)])
-        parent = np.concatenate([parent[~big], np.repeat(parent[big], 4)])
-        longest = np.concatenate([longest[~big], np.repeat(longest[big] / 2, 4)])
-    return corners, parent
-
-
-class _Tree:
-    """Balanced binary tree over triangles in heap order (node i has children 2i+1, 2i+2);
-    `source` holds the input triangle of each leaf slot."""
-
-    def __init__(self, corners):
-        corners, parent = _subdivided(corners)
-        n = len(corners)
-        self.depth = max(0, int(np.ceil(np.log2(n / _LEAF))))
-        self.first_leaf = 2 ** self.depth - 1
-        starts = np.arange(2 ** self.depth) * n // 2 ** self.depth
-        sizes = np.diff(np.r_[starts, n])
-        width = np.arange(sizes.max())
-        self.valid = width < sizes[:, None]
-        triangle = _median_order(corners.mean(axis=1), self.depth)[np.where(self.valid, starts[:, None] + width, starts[:, None])]
-        self.corners = corners[triangle]
-        self.source = parent[triangle]
-        cross = np.cross(self.corners[..., 1, :] - self.corners[..., 0, :], self.corners[..., 2, :] - self.corners[..., 0, :])
-        self.area_vector = cross / 2
-        self.centroid = self.corners.mean(axis=2)
-        area = np.linalg.norm(cross, axis=2) * self.valid
-        centre = np.einsum("lk,lkj->lj", area, self.centroid) / area.sum(axis=1)[:, None]
-        reach = np.linalg.norm(self.corners - centre[:, None, None, :], axis=3).max(axis=2)
-        inf = np.where(self.valid, 0, np.inf)[..., None]
-        low, high = (self.corners.min(axis=2) + inf).min(axis=1), (self.corners.max(axis=2) - inf).max(axis=1)
-        levels = [(area.sum(axis=1), centre, (reach * self.valid).max(axis=1), low, high)]
-        while len(levels[-1][0]) > 1:
-            area, centre, radius, low, high = (v.reshape(-1, 2, *v.shape[1:]) for v in levels[-1])
-            mean = np.einsum("lk,lkj->lj", area, centre) / area.sum(axis=1)[:, None]
-            # The farthest corner of the children's boxes, where that is nearer than their spheres.
-            box_reach = np.linalg.norm(np.maximum(np.abs(low - mean[:, None]), np.abs(high - mean[:, None])), axis=2)
-            radius = np.minimum(np.linalg.norm(centre - mean[:, None], axis=2) + radius, box_reach).max(axis=1)
-            levels.append((area.sum(axis=1), mean, radius, low.min(axis=1), high.max(axis=1)))
-        self.levels = levels[::-1]
-        _, self.centre, self.radius, self.low, self.high = (np.concatenate(v) for v in zip(*self.levels))
-
-    def weigh(self, weights):
-        """Moments for triangles counted `weights` times (0 leaves one out, -1 flips it)."""
-        self.leaf_weight = weights[self.source] * self.valid
-        vector = self.area_vector * self.leaf_weight[..., None]
-        leaf_centre = self.centre[self.first_leaf:]
-        normal = vector.sum(axis=1)
-        moment = np.einsum("lki,lkj->lij", vector, self.centroid - leaf_centre[:, None])
-        normals, moments = [normal], [moment]
-        for level in range(self.depth - 1, -1, -1):
-            child_centre = self.levels[level + 1][1].reshape(-1, 2, 3)
-            shift = child_centre - self.levels[level][1][:, None]
-            child_normal = normals[-1].reshape(-1, 2, 3)
-            moments.append(moments[-1].reshape(-1, 2, 3, 3).sum(axis=1)
-                           + np.einsum("lki,lkj->lij", child_normal, shift))
-            normals.append(child_normal.sum(axis=1))
-        self.normal, self.moment = np.concatenate(normals[::-1]), np.concatenate(moments[::-1])
-
-    def winding(self, points):
-        """The winding number at points (n, 3), frontier by frontier from the root."""
-        total = np.zeros(len(points))
-        owner, node = np.arange(len(points)), np.zeros(len(points), np.intp)
-        for level in range(self.depth + 1):
-            offset = self.centre[node] - points[owner]
-            squared = _dot(offset, offset)
-            far = squared > (BETA * self.radius[node]) ** 2
-            if far.any():
-                total += np.bincount(owner[far], self._expansion(offset[far], node[far], squared[far]), len(points))
-            owner, node = owner[~far], node[~far]
-            if level < self.depth:
-                owner, node = np.repeat(owner, 2), (2 * node[:, None] + np.array([1, 2])).ravel()
-        leaf = node - self.first_leaf
-        width = self.corners.shape[1]
-        angles = _solid_angles(self.corners[leaf].reshape(-1, 3, 3), np.repeat(points[owner], width, axis=0))
-        total += np.bincount(np.repeat(owner, width), angles * self.leaf_weight[leaf].ravel(), len(points))
-        return total / (4 * np.pi)
-
-    def _expansion(self, offset, node, squared):
-        """Solid angle of far nodes to second order: r.N / d^3 + tr M / d^3 - 3 r.M r / d^5."""
-        moment = self.moment[node]
-        inverse_cube = squared ** -1.5
-        return inverse_cube * (_dot(offset, self.normal[node]) + np.trace(moment, axis1=1, axis2=2)
-                               - 3 * np.einsum("ni,nij,nj->n", offset, moment, offset) / squared)
-
-    def overlapping(self, low, high, owner_of_triangle):
-        """Triangles whose boxes overlap a box (low[k], high[k]) of an owner k other than theirs."""
-        box, node = np.arange(len(low)), np.zeros(len(low), np.intp)
-        for level in range(self.depth + 1):
-            meet = (self.low[node] <= high[box]).all(axis=1) & (self.high[node] >= low[box]).all(axis=1)
-            box, node = box[meet], node[meet]
-            if level < self.depth:
-                box, node = np.repeat(box, 2), (2 * node[:, None] + np.array([1, 2])).ravel()
-        corners = self.corners[node - self.first_leaf]
-        meet = (corners.min(axis=2) <= high[box][:, None]).all(axis=2) & (corners.max(axis=2) >= low[box][:, None]).all(axis=2)
-        triangle = self.source[node - self.first_leaf]
-        meet &= self.valid[node - self.first_leaf] & (owner_of_triangle[triangle] != box[:, None])
-        return np.isin(np.arange(len(owner_of_triangle)), triangle[meet])
-
-
 class Solid:
     """The solid of a triangle soup: `winding`, `inside`, and per input triangle `boundary`
     (it bounds the solid: just off its two sides, at its centroid or at one of its three
@@ -288,11 +136,11 @@ class Solid:
         self._triangles = np.where(flip[:, None], kept[:, [0, 2, 1]], kept)
         yield 0.2, "building the winding-number tree"
         corners = self.vertices[self._triangles]
-        self._tree = _Tree(corners)
+        self._tree = WindingTree(corners)
         origin = np.stack([np.bincount(part, corners[:, :, k].mean(axis=1)) for k in range(3)], axis=1) \
             / np.bincount(part)[:, None]
         relative = corners - origin[part][:, None]
-        inward = np.bincount(part, _dot(relative[:, 0], np.cross(relative[:, 1], relative[:, 2]))) < 0
+        inward = np.bincount(part, dot(relative[:, 0], np.cross(relative[:, 1], relative[:, 2]))) < 0
         self._tree.weigh(np.where(inward[part], 0.0, 1.0))  # the others, for the cavity test
         yield 0.35, "telling cavities from flipped parts"
         flipped = inward & ~self._cavities(corners, part, inward)
@@ -387,7 +235,7 @@ class Solid:
         triangles = self._triangles[chosen]
         corners = self.vertices[triangles]
         normal = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
-        triangles = np.where((_dot(normal, self._outward[chosen]) < 0)[:, None], triangles[:, [0, 2, 1]], triangles)
+        triangles = np.where((dot(normal, self._outward[chosen]) < 0)[:, None], triangles[:, [0, 2, 1]], triangles)
         used, compact = np.unique(triangles, return_inverse=True)
         return self.vertices[used], compact.reshape(-1, 3)
 
