@@ -41,7 +41,7 @@ def welded(verts, faces, digits=6):
 
 
 def parts(verts, faces):
-    """[(vertices, faces)] of each connected part after welding, largest first."""
+    """[(welded vertices of the whole mesh, the part's faces)] per connected part, most faces first."""
     verts, faces = welded(verts, faces)
     parent = list(range(len(verts)))
 
@@ -108,9 +108,26 @@ class Solid:
         return self.surface.find_nearest(Vector(point))[3]
 
     def deeper_than(self, point, depth):
-        """True when the point and every offset by `depth` along BALL are inside."""
+        """Is the point inside, farther than `depth` from the solid's boundary?
+
+        The nearest face is the depth when it lies on the boundary; a face buried in another
+        part is nearer than the boundary, so then the point must also have every offset by
+        `depth` along BALL inside.
+        """
+        if not self.inside(point):
+            return False
+        loc, _, _, dist = self.surface.find_nearest(Vector(point))
+        if dist > depth:
+            return True
+        if not self.buried(np.array(loc)):
+            return False
         p = Vector(point)
-        return self.inside(point) and all(self.inside(p + d * depth) for d in BALL)
+        return all(self.inside(p + d * depth) for d in BALL)
+
+    def buried(self, surface_point):
+        """Is a point of some part's surface inside another part?"""
+        return any(self.inside_part(k, surface_point) for k, (bvh, _, _) in enumerate(self.parts)
+                   if bvh.find_nearest(Vector(surface_point))[3] > 1e-6)
 
 
 def skins(hand):

@@ -264,8 +264,8 @@ def _dense_box(cuts=16):
             u, v = np.meshgrid(g, g, indexing="ij")
             p = np.zeros((cuts + 1, cuts + 1, 3))
             p[..., axis], p[..., (axis + 1) % 3], p[..., (axis + 2) % 3] = sign * 0.5, u, v
-            idx = lambda i, j: i * (cuts + 1) + j  # noqa: E731
-            quads = [(idx(i, j), idx(i + 1, j), idx(i + 1, j + 1), idx(i, j + 1)) for i in range(cuts) for j in range(cuts)]
+            k = np.arange(cuts + 1)[:, None] * (cuts + 1) + np.arange(cuts + 1)  # grid index of (i, j)
+            quads = [(k[i, j], k[i + 1, j], k[i + 1, j + 1], k[i, j + 1]) for i in range(cuts) for j in range(cuts)]
             # A patch off the origin: its signed volume says which way it faces.
             parts.append(shapes.outward(p.reshape(-1, 3) * np.array([1, 0.7, 0.5]), quads))
     verts, faces = _welded(shapes.joined(parts))
@@ -274,7 +274,8 @@ def _dense_box(cuts=16):
 
 def gear(variant):
     def recipe(rng):
-        teeth = {"spur-12": 12, "spur-20": 20, "coarse-8": 8, "thick-16": 16, "pinion-shaft": 10, "ring-gear": 24}[variant]
+        teeth = {"spur-12": 12, "spur-20": 20, "coarse-8": 8, "thick-16": 16, "pinion-shaft": 10,
+                 "ring-gear": 24}[variant]
         outline = shapes.gear_outline(teeth, 0.42, 0.5)
         if variant == "ring-gear":  # teeth inside a ring: the hole is toothed
             inner = shapes.gear_outline(teeth, 0.36, 0.31)
@@ -311,7 +312,8 @@ def ring(variant):
         if variant == "mug":  # a thick-walled cup with a torus handle sunk into its wall
             cup = shapes.lathe([(0, 0), (0.4, 0), (0.4, 1.0), (0.35, 1.0), (0.35, 0.06), (0, 0.06)], 40)
             # The handle's tube reaches from inside the wall (0.35-0.4) out: sunk, not poking into the cup.
-            handle = shapes.transformed(shapes.torus(0.25, 0.045, 24, 12), offset=(0.645, 0, 0.5), rotation_x=math.pi / 2)
+            handle = shapes.transformed(shapes.torus(0.25, 0.045, 24, 12), offset=(0.645, 0, 0.5),
+                                        rotation_x=math.pi / 2)
             return _plain(shapes.joined([cup, handle]))
         if variant == "box-handle":
             handle = shapes.transformed(shapes.torus(0.3, 0.07, 24, 12), offset=(0, 0, 0.25), rotation_x=math.pi / 2)
@@ -330,7 +332,8 @@ def tiny_features(variant):
             bits = [shapes.transformed(shapes.sphere(0.03, 8), offset=0.5 * d / np.linalg.norm(d)) for d in spots]
         elif variant == "box-bumps":
             body = shapes.box((1, 0.6, 0.4))
-            bits = [shapes.box((0.025, 0.025, 0.03), (x, y, 0.21)) for x, y in rng.uniform(-0.4, 0.4, (5, 2)) * [1, 0.6]]
+            spots = rng.uniform(-0.4, 0.4, (5, 2)) * [1, 0.6]
+            bits = [shapes.box((0.025, 0.025, 0.03), (x, y, 0.21)) for x, y in spots]
         elif variant == "cylinder-fins":
             body = shapes.cylinder(0.25, 1.0, 32)
             bits = [shapes.transformed(shapes.box((0.12, 0.006, 0.8), (0.3, 0, 0)), rotation_z=k * math.pi / 2)

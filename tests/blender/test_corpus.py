@@ -112,6 +112,11 @@ def test_soup_parts_overlap():
         inside = [(a, b) for a, (pv, pf) in enumerate(parts) for b in range(len(parts)) if a != b
                   and any(solid.inside_part(b, pv[i]) for i in {i for f in pf for i in f})]
         assert len(inside) >= len(parts) - 1, (name, inside)
+    # A buried vertex more than 1 mm inside another hull is deeper than 1 mm in the union,
+    # though a face (its own hull's) passes through it.
+    buried = [v for a, b in inside for v in parts[a][0][sorted({i for f in parts[a][1] for i in f})]
+              if solid.inside_part(b, v) and solid.parts[b][0].find_nearest(Vector(v))[3] > 2e-3]
+    assert buried and all(solid.deeper_than(v, 1e-3) for v in buried[:10])
 
 
 def test_duplicates_are_in_place():
@@ -253,6 +258,17 @@ def test_reimported_meshes_keep_their_bounds(fmt):
         _, again, _ = mesh_of(f"reimport/{fmt.lower()}-{family}-{variant}")
         assert np.abs(original.min(axis=0) - again.min(axis=0)).max() <= 1e-4, (fmt, base)
         assert np.abs(original.max(axis=0) - again.max(axis=0)).max() <= 1e-4, (fmt, base)
+
+
+def test_depth_measure_reads_doubled_and_flipped_faces():
+    """The instrument itself: depth under a box's top face, whatever its faces' winding."""
+    for name in ("flipped/box-all-0", "duplicate/box-twice-0", "reimport/stl-flipped-box-all-0"):
+        _, verts, faces = mesh_of(name)
+        solid = measure.Solid(verts, faces)
+        top = np.array([verts[:, 0].mean(), verts[:, 1].mean(), verts[:, 2].max()])
+        assert solid.deeper_than(top - (0, 0, 2e-3), 1e-3), name
+        assert not solid.deeper_than(top - (0, 0, 0.5e-3), 1e-3), name
+        assert not solid.inside(top + (0, 0, 0.5e-3)), name
 
 
 # -- grasps: what holds whether or not the planner succeeds --------------------------------
