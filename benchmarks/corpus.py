@@ -54,7 +54,7 @@ except ImportError:  # the layout before the errors module
     from handshape_addon.api import HandshapeError  # noqa: E402
 
 PRECISION = ("PINCH", "TRIPOD", "FIVE_FINGER", "LATERAL")
-CONTACT_TOL = 1e-3 + 0.25e-3     # 1 mm, plus the skin mesh's tessellation of its capsule
+CONTACT_TOL = 1e-3 + 0.25e-3     # 1 mm, plus what sampling the capsule axis at 33 points can add
 PRECISION_DEPTH = 1e-3
 WRAP_PENETRATION = 0.5e-3
 SIZE_REFUSALS = ("too large for a", "too small for a", "too large to wrap", "too small to wrap")
@@ -95,6 +95,13 @@ def pose_candidate(hand, candidate):
     hs.set_wrist(hand, [list(r) for r in candidate.wrist])
 
 
+def refused(record, exc, start):
+    """The record of a refusal: for the object's size (the type does not fit: skipped) or not."""
+    skipped = any(s in str(exc) for s in SIZE_REFUSALS)
+    record.update(status="skipped" if skipped else "refused", reason=str(exc), ms=(time.perf_counter() - start) * 1000)
+    return record
+
+
 def run_precision(hand, obj, solid, grasp):
     """One precision record: status valid / invalid / refused / skipped (size), time, checks."""
     record = {"kind": "precision", "grasp": grasp}
@@ -102,10 +109,7 @@ def run_precision(hand, obj, solid, grasp):
     try:
         result = hs.plan(hand, obj, grasp=grasp)
     except HandshapeError as exc:
-        skipped = any(s in str(exc) for s in SIZE_REFUSALS)
-        record.update(status="skipped" if skipped else "refused", reason=str(exc))
-        record["ms"] = (time.perf_counter() - start) * 1000
-        return record
+        return refused(record, exc, start)
     record["ms"] = (time.perf_counter() - start) * 1000
     record.update(status="valid" if result.valid else "invalid", reason=result.reason)
     if result.valid:
@@ -127,10 +131,7 @@ def run_wrap(hand, obj, solid):
     try:
         result = hs.wrap(hand, obj)
     except HandshapeError as exc:
-        skipped = any(s in str(exc) for s in SIZE_REFUSALS)
-        record.update(status="skipped" if skipped else "refused", reason=str(exc))
-        record["ms"] = (time.perf_counter() - start) * 1000
-        return record
+        return refused(record, exc, start)
     record["ms"] = (time.perf_counter() - start) * 1000
     hsp = hand.handshape
     model = load_model(hsp.rig_file or None, hand_length=hsp.hand_length, side=hsp.side)
