@@ -19,17 +19,20 @@ import numpy as np
 
 from .mesh_topology import signed_volumes, solid_centre
 from .progress import run
-from .winding import WindingTree, dot
+from .winding import WindingTree, dot, quartered
 
 _POINT_BLOCK = 2048  # queries per traversal, so its (point, node) pairs stay a few MB
 _SAMPLE_BLOCK = 8192  # boundary samples between two progress steps
 _CAVITY_SAMPLES = 9  # faces of a part the cavity test looks past
 _RAYS = 128  # per axis of the volume's ray grid when the closed parts overlap
 _OPEN_RAYS = 64  # rays per axis when a part is open: a winding query per stretch between crossings
+# A clipped face halves until its pieces are 1/16 of it or 0.5 mm (half the 1 mm contact
+# tolerance, meshes in metres) near the curves crossing it: at most 4^4 pieces a face.
+_CLIP_DEPTH, _CLIP_FLOOR = 4, 5e-4
 _SUB_CENTROIDS = np.array([[4, 1, 1], [1, 4, 1], [1, 1, 4]]) / 6.0  # corner sub-triangles' centroids
 
 
-def _unique_rows(rows):
+def unique_rows(rows):
     """The distinct rows (n, 3) and each row's index among them (lexicographic sorts, far
     faster than np.unique(axis=0))."""
     order = np.lexsort(rows.T[::-1])
@@ -49,7 +52,7 @@ def _cleaned(vertices, triangles):
         raise ValueError("vertices must have finite coordinates")
     if not triangles.size or triangles.min() < 0 or triangles.max() >= len(vertices):
         raise ValueError(f"need triangles with indices in [0, {len(vertices)})")
-    merged_vertices, merged = _unique_rows(vertices + 0.0)  # + 0.0: -0 is 0
+    merged_vertices, merged = unique_rows(vertices + 0.0)  # + 0.0: -0 is 0
     merged = merged[triangles.astype(np.intp)]
     corners = merged_vertices[merged]
     double_area = np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), axis=1)
@@ -61,7 +64,7 @@ def _cleaned(vertices, triangles):
     # A cyclic rotation of the sorted corners keeps the winding of (low, middle, high).
     parity = np.where(np.any([(merged[usable] == np.roll(ordered, turn, axis=1)).all(axis=1) for turn in range(3)],
                              axis=0), 1, -1)
-    unique, group = _unique_rows(ordered)
+    unique, group = unique_rows(ordered)
     net = np.bincount(group, parity, minlength=len(unique))
     kept = net != 0
     if not kept.any():
@@ -72,7 +75,7 @@ def _cleaned(vertices, triangles):
     return merged_vertices, kept_triangles, row
 
 
-def _parts(triangles, n_vertices):
+def parts(triangles, n_vertices):
     """Per triangle: its part, whether it must flip to agree with its part's winding, and
     whether its part is closed (every edge manifold and the winding consistent)."""
     from scipy.sparse import coo_matrix
@@ -131,7 +134,7 @@ class Solid:
     def _build(self, vertices, triangles):
         yield 0.0, "cleaning the mesh"
         self.vertices, kept, self._row = _cleaned(vertices, triangles)
-        part, flip, self._closed = _parts(kept, len(self.vertices))
+        part, flip, self._closed = parts(kept, len(self.vertices))
         self._part = part
         self._triangles = np.where(flip[:, None], kept[:, [0, 2, 1]], kept)
         yield 0.2, "building the winding-number tree"
@@ -146,6 +149,7 @@ class Solid:
         flipped = inward & ~self._cavities(corners, part, inward)
         self._weight = np.where(flipped[part], -1.0, 1.0)
         self._tree.weigh(self._weight)
+        self._scale = float(np.linalg.norm(np.ptp(corners.reshape(-1, 3), axis=0)))
         cross = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]) * self._weight[:, None]
         self._normals = cross / np.linalg.norm(cross, axis=1)[:, None]
         self._boundary, self._outward = yield from self._boundary_steps(corners)
@@ -178,11 +182,7 @@ class Solid:
             high = np.maximum.reduceat(corners.max(axis=1)[order], starts)
             fast &= ~self._tree.overlapping(low, high, self._part)
         boundary, votes = fast.copy(), fast.astype(float)
-        height = np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), axis=1) \
-            / np.linalg.norm(corners - np.roll(corners, 1, axis=1), axis=2).max(axis=1)
-        scale = float(np.linalg.norm(np.ptp(corners.reshape(-1, 3), axis=0)))
-        # Well inside the distance from a sample to its triangle's edges (a third of a height).
-        offset = np.maximum(1e-3 * height, 1e-10 * scale)[:, None] * self._normals
+        offset = _side_steps(corners, self._normals, self._scale)
         slow = np.flatnonzero(~fast)
         for piece in range(4):
             # The centroid first; the corner sub-triangles only where it found no boundary.
@@ -230,15 +230,75 @@ class Solid:
         return np.where((self._row >= 0)[:, None], self._outward[self._row], 0.0)
 
     def boundary_mesh(self):
-        """(vertices, triangles) of the boundary triangles, wound so their normals face outward."""
-        chosen = np.flatnonzero(self._boundary)
-        triangles = self._triangles[chosen]
-        corners = self.vertices[triangles]
-        normal = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
-        triangles = np.where((dot(normal, self._outward[chosen]) < 0)[:, None], triangles[:, [0, 2, 1]], triangles)
-        used, compact = np.unique(triangles, return_inverse=True)
-        return self.vertices[used], compact.reshape(-1, 3)
+        """(vertices, triangles, alone) of the solid's boundary, wound so its normals face outward.
+        A boundary triangle `alone` (of a closed part, and no other part's triangle within its box)
+        bounds the solid all over and comes whole; any other is clipped: only its pieces that bound
+        the solid come (`_clipped`), so the mesh follows the curves where other parts cross it, to
+        within a piece, with T-junctions along them."""
+        alone = self._alone
+        whole = np.flatnonzero(self._boundary & alone)
+        corners = self.vertices[self._triangles[whole]]
+        inward = dot(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), self._outward[whole]) < 0
+        pieces = self._clipped(np.flatnonzero(self._boundary & ~alone))
+        corners = np.concatenate([np.where(inward[:, None, None], corners[:, [0, 2, 1]], corners), pieces])
+        vertices, index = unique_rows(corners.reshape(-1, 3))
+        return vertices, index.reshape(-1, 3), np.arange(len(corners)) < len(whole)
 
+    def _clipped(self, rows):
+        """The pieces of kept triangles `rows` that bound the solid (the solid on one side just off
+        a piece's centroid, not the other), as corners wound outward. A piece splits at its
+        midpoints while another part's triangle comes within its box, or, on an open part (whose
+        winding varies along it), while its quarters disagree; pieces of parts crossing nothing
+        bound the solid all over or nowhere."""
+        corners, parent, kept = self.vertices[self._triangles[rows]], rows, []
+        for depth in range(_CLIP_DEPTH + 1):
+            longest = np.linalg.norm(corners - np.roll(corners, 1, axis=1), axis=2).max(axis=1)
+            splits = (depth < _CLIP_DEPTH) & (longest > _CLIP_FLOOR)
+            split = splits & self._crossed(corners, parent)
+            varying = np.flatnonzero(splits & ~split & ~self._closed[parent])
+            if len(varying):
+                back, front = self._solid_by_sides(quartered(corners[varying]), np.repeat(parent[varying], 4))
+                bounds = (back != front).reshape(-1, 4)
+                split[varying[bounds.any(axis=1) & ~bounds.all(axis=1)]] = True
+            settled, settled_parent = corners[~split], parent[~split]
+            back, front = self._solid_by_sides(settled, settled_parent)
+            bounds = back != front
+            settled, outward = settled[bounds], self._normals[settled_parent[bounds]] * np.where(back[bounds], 1.0, -1.0)[:, None]
+            inward = dot(np.cross(settled[:, 1] - settled[:, 0], settled[:, 2] - settled[:, 0]), outward) < 0
+            kept.append(np.where(inward[:, None, None], settled[:, [0, 2, 1]], settled))
+            corners, parent = quartered(corners[split]), np.repeat(parent[split], 4)
+        return np.concatenate(kept)
+
+    def _crossed(self, corners, parent):
+        """Per piece (n, 3, 3) of kept triangles `parent`: whether a triangle of another part may
+        cross it (their boxes overlap and neither lies strictly on one side of the other's plane)."""
+        piece, other = self._tree.meeting(corners.min(axis=1), corners.max(axis=1), self._part, self._part[parent])
+        other_corners = self.vertices[self._triangles[other]]
+        # Rounding at the mesh's scale: a coplanar triangle counts as crossing.
+        tolerance = 1e-9 * self._scale
+        crossing = np.ones(len(piece), bool)
+        for plane_of, points in ((corners[piece], other_corners), (other_corners, corners[piece])):
+            normal = np.cross(plane_of[:, 1] - plane_of[:, 0], plane_of[:, 2] - plane_of[:, 0])
+            normal /= np.linalg.norm(normal, axis=1)[:, None]
+            height = np.einsum("nkj,nj->nk", points - plane_of[:, :1], normal)
+            crossing &= (height.max(axis=1) >= -tolerance) & (height.min(axis=1) <= tolerance)
+        return np.isin(np.arange(len(corners)), piece[crossing])
+
+    def _solid_by_sides(self, corners, parent):
+        """Whether the solid is just behind and just in front of the centroids of pieces
+        (n, 3, 3) of kept triangles `parent` (their normals' sides)."""
+        step = _side_steps(corners, self._normals[parent], self._scale)
+        centroid = corners.mean(axis=1)
+        return self._tree_winding(centroid - step) >= 0.5, self._tree_winding(centroid + step) >= 0.5
+
+    @cached_property
+    def _alone(self):
+        """Per kept triangle: of a closed part, and no other part's triangle within its box."""
+        corners = self.vertices[self._triangles]
+        low, high = corners.min(axis=1), corners.max(axis=1)
+        return self._closed & ~self._tree.overlapping(low, high, self._part, self._part)
+
+    part_count = property(lambda self: int(self._part.max()) + 1)
     volume = property(lambda self: self._mass[0])
     centre_of_mass = property(lambda self: self._mass[1])
 
@@ -248,7 +308,7 @@ class Solid:
         corners = self.vertices[self._triangles]
         corners = np.where((self._weight < 0)[:, None, None], corners[:, [0, 2, 1]], corners)
         closed = bool(self._closed.all())
-        if closed and self._boundary.all():
+        if self._alone.all() and self._boundary.all():
             # Closed parts that bury nothing of each other: exact, by the divergence theorem.
             origin = corners.reshape(-1, 3).mean(axis=0)
             tetra = signed_volumes(corners - origin)
@@ -288,6 +348,14 @@ class Solid:
             return 0.0, (low + high) / 2
         centre = np.array([length @ x[:-1], length @ y[:-1], length @ (height[1:] + height[:-1]) / 2]) / length.sum()
         return volume, centre
+
+
+def _side_steps(corners, normals, scale):
+    """Steps along the normals (n, 3) off triangles (n, 3, 3): well inside the distance from a
+    sample to its triangle's edges (a third of a height), above rounding at the mesh's scale."""
+    height = np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), axis=1) \
+        / np.linalg.norm(corners - np.roll(corners, 1, axis=1), axis=2).max(axis=1)
+    return np.maximum(1e-3 * height, 1e-10 * scale)[:, None] * normals
 
 
 def _crossings(corners, first, step, rays):

@@ -51,6 +51,14 @@ def median_order(points, depth):
     return by_axis[0]
 
 
+def quartered(corners):
+    """Triangles (n, 3, 3) split at their edges' midpoints, four a triangle in a row, wound as it is."""
+    a, b, c = np.moveaxis(corners, 1, 0)
+    ab, bc, ca = (a + b) / 2, (b + c) / 2, (c + a) / 2
+    return np.stack([np.stack(t, axis=1) for t in ((a, ab, ca), (ab, b, bc), (ca, bc, c), (ab, bc, ca))],
+                    axis=1).reshape(-1, 3, 3)
+
+
 def subdivided(corners):
     """Triangles far longer than most split into four at their midpoints (the same solid
     angles) with the input triangle of each piece: else a node holding one big triangle among
@@ -60,10 +68,7 @@ def subdivided(corners):
     parent = np.arange(len(corners))
     while (longest > limit).any():
         big = longest > limit
-        a, b, c = np.moveaxis(corners[big], 1, 0)
-        ab, bc, ca = (a + b) / 2, (b + c) / 2, (c + a) / 2
-        pieces = np.stack([np.stack(t, axis=1) for t in ((a, ab, ca), (ab, b, bc), (ca, bc, c), (ab, bc, ca))], axis=1)
-        corners = np.concatenate([corners[~big], pieces.reshape(-1, 3, 3)])
+        corners = np.concatenate([corners[~big], quartered(corners[big])])
         parent = np.concatenate([parent[~big], np.repeat(parent[big], 4)])
         longest = np.concatenate([longest[~big], np.repeat(longest[big] / 2, 4)])
     return corners, parent
@@ -147,8 +152,15 @@ class WindingTree:
         return inverse_cube * (dot(offset, self.normal[node]) + np.trace(moment, axis1=1, axis2=2)
                                - 3 * np.einsum("ni,nij,nj->n", offset, moment, offset) / squared)
 
-    def overlapping(self, low, high, owner_of_triangle):
-        """Triangles whose boxes overlap a box (low[k], high[k]) of an owner k other than theirs."""
+    def overlapping(self, low, high, owner_of_triangle, owner_of_box=None):
+        """Triangles whose boxes overlap a box (low[k], high[k]) of an owner other than theirs:
+        box k's owner is owner_of_box[k], by default k itself."""
+        _, triangle = self.meeting(low, high, owner_of_triangle, owner_of_box)
+        return np.isin(np.arange(len(owner_of_triangle)), triangle)
+
+    def meeting(self, low, high, owner_of_triangle, owner_of_box=None):
+        """(box, triangle) pairs whose boxes overlap, of different owners."""
+        owner_of_box = np.arange(len(low)) if owner_of_box is None else owner_of_box
         box, node = np.arange(len(low)), np.zeros(len(low), np.intp)
         for level in range(self.depth + 1):
             meet = (self.low[node] <= high[box]).all(axis=1) & (self.high[node] >= low[box]).all(axis=1)
@@ -158,5 +170,5 @@ class WindingTree:
         corners = self.corners[node - self.first_leaf]
         meet = (corners.min(axis=2) <= high[box][:, None]).all(axis=2) & (corners.max(axis=2) >= low[box][:, None]).all(axis=2)
         triangle = self.source[node - self.first_leaf]
-        meet &= self.valid[node - self.first_leaf] & (owner_of_triangle[triangle] != box[:, None])
-        return np.isin(np.arange(len(owner_of_triangle)), triangle[meet])
+        meet &= self.valid[node - self.first_leaf] & (owner_of_triangle[triangle] != owner_of_box[box][:, None])
+        return np.broadcast_to(box[:, None], meet.shape)[meet], triangle[meet]

@@ -211,11 +211,40 @@ def test_a_face_and_its_reverse_cancel():
 
 
 def test_boundary_mesh_is_closed_and_outward():
-    vertices, faces = Solid(*soup(box([0, 0, 0], [3, 3, 3]), box([1, 1, 1], [2, 2, 2]))).boundary_mesh()
-    assert len(faces) == 12
+    vertices, faces, alone = Solid(*soup(box([0, 0, 0], [3, 3, 3]), box([1, 1, 1], [2, 2, 2]))).boundary_mesh()
+    assert len(faces) == 12 and alone.all()  # the buried box is gone and comes near no face
     corners = vertices[faces]
     signed_volume = np.einsum("ij,ij->i", corners[:, 0], np.cross(corners[:, 1], corners[:, 2])).sum() / 6
     assert signed_volume == pytest.approx(27.0)
+
+
+def test_faces_crossed_by_another_part_are_not_alone():
+    vertices, faces, alone = Solid(*TWO_BOXES).boundary_mesh()
+    corners = vertices[faces]
+    # Faces at 0 or 1.5 on some axis lie where only one box is: alone. The others are cut by
+    # the other box's surface (the overlap is [0.5, 1]^3).
+    far = (np.isclose(corners, 0.0).all(axis=1) | np.isclose(corners, 1.5).all(axis=1)).any(axis=1)
+    assert alone[far].all() and not alone[~far].any()
+
+
+@pytest.mark.parametrize("shift", [0.5, 0.3], ids=["on the midpoints", "between them"])
+def test_faces_partly_buried_are_clipped_to_the_union(shift):
+    vertices, faces, _ = Solid(*soup(box([0, 0, 0], [1, 1, 1]), box([shift] * 3, [1 + shift] * 3))).boundary_mesh()
+    corners = vertices[faces]
+    cross = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    # Each box loses three squares of the overlap's side, 1 - shift, to the other.
+    assert np.linalg.norm(cross, axis=1).sum() / 2 == pytest.approx(12 - 6 * (1 - shift) ** 2, rel=0.02)
+    weights = RNG.dirichlet(np.ones(3), len(faces))
+    samples = np.einsum("nk,nkj->nj", weights, corners)
+    within = lambda low, high: ((samples > low + 1e-9) & (samples < high - 1e-9)).all(axis=1)  # noqa: E731
+    if shift == 0.5:
+        assert not (within(0, 1) | within(shift, 1 + shift)).any()
+    # Off the curves by more than a piece (1/16 of a face's diagonal), nothing is buried.
+    deep = lambda low, high: ((samples > low + 0.09) & (samples < high - 0.09)).all(axis=1)  # noqa: E731
+    assert not (deep(0, 1) | deep(shift, 1 + shift)).any()
+    # Wound outward: the pieces enclose the union's volume.
+    signed_volume = np.einsum("ij,ij->i", corners[:, 0], np.cross(corners[:, 1], corners[:, 2])).sum() / 6
+    assert signed_volume == pytest.approx(2 - (1 - shift) ** 3, rel=0.02)
 
 
 def test_signed_distance_takes_the_sign_of_the_solid():
