@@ -247,49 +247,49 @@ class Solid:
     def _clipped(self, rows):
         """The pieces of kept triangles `rows` that bound the solid (the solid on one side just off
         a piece's centroid, not the other), as corners wound outward. A piece splits at its
-        midpoints while another part's triangle comes within its box, or, on an open part (whose
-        winding varies along it), while its quarters disagree; pieces of parts crossing nothing
+        midpoints while another part's triangle may cross it, or, on an open part (whose winding
+        varies along it), while its quarters disagree; pieces of closed parts crossing nothing
         bound the solid all over or nowhere."""
         corners, parent, kept = self.vertices[self._triangles[rows]], rows, []
+        # (piece, triangle of another part) pairs that may cross: a quarter can only meet its piece's.
+        piece, other = self._tree.meeting(corners.min(axis=1), corners.max(axis=1), self._part, self._part[rows])
+        piece, other = np.divmod(np.unique(piece * len(self._triangles) + other), len(self._triangles))
         for depth in range(_CLIP_DEPTH + 1):
+            crossing, in_plane = _crossing(corners[piece], self.vertices[self._triangles[other]], self._scale)
+            piece, other = piece[crossing], other[crossing]
+            flat = np.isin(np.arange(len(corners)), piece[in_plane[crossing]])
             longest = np.linalg.norm(corners - np.roll(corners, 1, axis=1), axis=2).max(axis=1)
             splits = (depth < _CLIP_DEPTH) & (longest > _CLIP_FLOOR)
-            split = splits & self._crossed(corners, parent)
+            split = splits & np.isin(np.arange(len(corners)), piece)
             varying = np.flatnonzero(splits & ~split & ~self._closed[parent])
             if len(varying):
-                back, front = self._solid_by_sides(quartered(corners[varying]), np.repeat(parent[varying], 4))
+                back, front = self._solid_by_sides(quartered(corners[varying]), np.repeat(parent[varying], 4),
+                                                   np.zeros(4 * len(varying), bool))
                 bounds = (back != front).reshape(-1, 4)
                 split[varying[bounds.any(axis=1) & ~bounds.all(axis=1)]] = True
             settled, settled_parent = corners[~split], parent[~split]
-            back, front = self._solid_by_sides(settled, settled_parent)
+            back, front = self._solid_by_sides(settled, settled_parent, flat[~split])
             bounds = back != front
             settled, outward = settled[bounds], self._normals[settled_parent[bounds]] * np.where(back[bounds], 1.0, -1.0)[:, None]
             inward = dot(np.cross(settled[:, 1] - settled[:, 0], settled[:, 2] - settled[:, 0]), outward) < 0
             kept.append(np.where(inward[:, None, None], settled[:, [0, 2, 1]], settled))
             corners, parent = quartered(corners[split]), np.repeat(parent[split], 4)
+            onward = split[piece]
+            piece = (4 * (np.cumsum(split) - 1)[piece[onward]][:, None] + np.arange(4)).ravel()
+            other = np.repeat(other[onward], 4)
         return np.concatenate(kept)
 
-    def _crossed(self, corners, parent):
-        """Per piece (n, 3, 3) of kept triangles `parent`: whether a triangle of another part may
-        cross it (their boxes overlap and neither lies strictly on one side of the other's plane)."""
-        piece, other = self._tree.meeting(corners.min(axis=1), corners.max(axis=1), self._part, self._part[parent])
-        other_corners = self.vertices[self._triangles[other]]
-        # Rounding at the mesh's scale: a coplanar triangle counts as crossing.
-        tolerance = 1e-9 * self._scale
-        crossing = np.ones(len(piece), bool)
-        for plane_of, points in ((corners[piece], other_corners), (other_corners, corners[piece])):
-            normal = np.cross(plane_of[:, 1] - plane_of[:, 0], plane_of[:, 2] - plane_of[:, 0])
-            normal /= np.linalg.norm(normal, axis=1)[:, None]
-            height = np.einsum("nkj,nj->nk", points - plane_of[:, :1], normal)
-            crossing &= (height.max(axis=1) >= -tolerance) & (height.min(axis=1) <= tolerance)
-        return np.isin(np.arange(len(corners)), piece[crossing])
-
-    def _solid_by_sides(self, corners, parent):
+    def _solid_by_sides(self, corners, parent, flat):
         """Whether the solid is just behind and just in front of the centroids of pieces
-        (n, 3, 3) of kept triangles `parent` (their normals' sides)."""
+        (n, 3, 3) of kept triangles `parent` (their normals' sides). Across a piece the winding
+        number drops by 1 (its weight) going front, unless another triangle lies in its plane
+        (`flat`): there it is looked up on both sides."""
         step = _side_steps(corners, self._normals[parent], self._scale)
         centroid = corners.mean(axis=1)
-        return self._tree_winding(centroid - step) >= 0.5, self._tree_winding(centroid + step) >= 0.5
+        front = self._tree_winding(centroid + step)
+        back = front + 1
+        back[flat] = self._tree_winding(centroid[flat] - step[flat])
+        return back >= 0.5, front >= 0.5
 
     @cached_property
     def _alone(self):
@@ -356,6 +356,28 @@ def _side_steps(corners, normals, scale):
     height = np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), axis=1) \
         / np.linalg.norm(corners - np.roll(corners, 1, axis=1), axis=2).max(axis=1)
     return np.maximum(1e-3 * height, 1e-10 * scale)[:, None] * normals
+
+
+def _crossing(a, b, scale):
+    """Per pair of triangles a[k], b[k] (n, 3, 3): whether b may cross a, and whether b lies in
+    a's plane (within the side steps, _side_steps, so a's two sides may differ by more than a's
+    own step). Crossing: no separating axis among their normals, the cross products of their
+    edges and their edges' in-plane normals (Gottschalk's test, exact for coplanar ones too),
+    and, for b in a's plane, a not wholly inside b (the solid changes only across b's edges)."""
+    edge_a, edge_b = np.roll(a, -1, axis=1) - a, np.roll(b, -1, axis=1) - b
+    normal_a, normal_b = np.cross(edge_a[:, 0], edge_a[:, 1]), np.cross(edge_b[:, 0], edge_b[:, 1])
+    # b's in-plane edge normals come first: they point into b.
+    axes = np.concatenate([np.cross(normal_b[:, None], edge_b), np.cross(normal_a[:, None], edge_a),
+                           normal_a[:, None], normal_b[:, None],
+                           np.cross(edge_a[:, :, None], edge_b[:, None]).reshape(-1, 9, 3)], axis=1)
+    on_a, on_b = np.einsum("nkj,naj->nak", a, axes), np.einsum("nkj,naj->nak", b, axes)
+    # Rounding at the mesh's scale: touching counts as crossing.
+    tolerance = 1e-9 * scale * np.linalg.norm(axes, axis=2)
+    apart = (on_a.max(axis=2) < on_b.min(axis=2) - tolerance) | (on_b.max(axis=2) < on_a.min(axis=2) - tolerance)
+    longest = np.linalg.norm(edge_a, axis=2).max(axis=1)
+    in_plane = np.abs(on_b[:, 6] - on_a[:, 6, :1]).max(axis=1) <= 1e-3 * longest * np.linalg.norm(axes[:, 6], axis=1)
+    within = (on_a[:, :3] >= on_b[:, :3, :1] - tolerance[:, :3, None]).all(axis=(1, 2))
+    return ~apart.any(axis=1) & ~(in_plane & within), in_plane
 
 
 def _crossings(corners, first, step, rays):
