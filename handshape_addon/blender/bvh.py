@@ -11,6 +11,7 @@ from mathutils.bvhtree import BVHTree
 
 from ..solver import progress
 from ..solver.geometry import capsule_mesh
+from ..solver.grasped import GraspedMesh, merged_mesh
 from ..solver.kinematics import SEGMENTS, segment_length, segment_radius
 from ..solver.mesh_topology import (edge_normal_sums, edge_topology, open_edges, principal_extents, shell_centre,
                                      signed_volumes, solid_centre, used_vertices, vertex_normal_sums)
@@ -48,12 +49,19 @@ class BVHSurface(Surface):
         keep = area2 > 1e-14 * max(float(np.ptp(v, axis=0).max()), 1e-9) ** 2
         if not keep.all():
             corners, cross, area2, f = corners[keep], cross[keep], area2[keep], f[keep]
+        yield 0.05, stage
+        self.grasped = GraspedMesh(*merged_mesh(v, f))
+        if self.grasped.solid is not None:
+            v, f = self.grasped.vertices, self.grasped.triangles
+            corners = v[f]
+            cross = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+            area2 = np.sqrt(np.einsum("ij,ij->i", cross, cross))
         yield 0.1, stage
         origin = v.mean(axis=0)
         rel = corners - origin
         tetra = signed_volumes(rel)
         self.volume = float(tetra.sum())
-        if self.volume < 0:  # inside-out (a mirroring transform): flip so normals point out
+        if self.volume < 0 and self.grasped.solid is None:  # inside-out (a mirroring transform): flip so normals point out
             f, corners, rel, cross, tetra, self.volume = f[:, ::-1], corners[:, ::-1], rel[:, ::-1], -cross, -tetra, \
                 -self.volume
         self.face_normals = cross / area2[:, None]
@@ -66,7 +74,11 @@ class BVHSurface(Surface):
         self._corners = corners
         yield 0.35, stage
         self._features = yield from self._pseudo_normals(f, corners, area2, edge_id, len(v))
-        if self.closed and self.volume > 0:
+        if self.grasped.solid is not None:
+            # The boundary is open along the rims of clipped faces; the solid it bounds is not.
+            self.volume, self.centre_of_mass = self.grasped.volume, self.grasped.centre_of_mass
+            self.closed, self.holes = True, 0
+        elif self.closed and self.volume > 0:
             self.centre_of_mass = solid_centre(origin, rel, tetra, self.volume)
         else:
             self.centre_of_mass = shell_centre(corners, self.face_areas, self.area)
@@ -115,7 +127,8 @@ class BVHSurface(Surface):
         return p, loc, index
 
     def _feature_normals(self, loc, index):
-        """The pseudo-normal of the feature (face, edge, corner) each closest point lies on."""
+        """The pseudo-normal of the feature (face, edge, corner) each closest point lies on,
+        and whether that feature is the face itself."""
         c = self._corners[index]
         e0, e1, w = c[..., 1, :] - c[..., 0, :], c[..., 2, :] - c[..., 0, :], loc - c[..., 0, :]
         d00, d01, d11 = (np.einsum("...i,...i", a, b) for a, b in ((e0, e0), (e0, e1), (e1, e1)))
@@ -130,7 +143,7 @@ class BVHSurface(Surface):
         corner_of = {(False, True, True): 4, (True, False, True): 5, (True, True, False): 6}   # A, B, C
         for pattern, fid in list(edge_of.items()) + list(corner_of.items()):
             feature = np.where(np.all(on == np.array(pattern), axis=-1), fid, feature)
-        return self._features[index, feature]
+        return self._features[index, feature], feature == 0
 
     def closest(self, points):
         _, loc, index = self._nearest(points)
@@ -140,8 +153,18 @@ class BVHSurface(Surface):
         p, loc, index = self._nearest(points)
         v = p - loc
         dist = np.linalg.norm(v, axis=-1)
-        along = np.einsum("...i,...i", v, self._feature_normals(loc, index))
-        return np.where(along < 0, -dist, dist)
+        normals, on_face = self._feature_normals(loc, index)
+        pseudo_inside = np.einsum("...i,...i", v, normals) < 0
+        if self.grasped.solid is None:
+            return np.where(pseudo_inside, -dist, dist)
+        inside = self.grasped.inside(p.reshape(-1, 3), pseudo_inside.reshape(-1), index.reshape(-1),
+                                     on_face.reshape(-1))
+        return np.where(inside.reshape(dist.shape), -dist, dist)
+
+    def inside(self, points):
+        if self.grasped.solid is None:
+            return self.sdf(points) < 0.0
+        return self.grasped.solid.inside(points)
 
     def sample(self, n, rng):
         tri = rng.choice(len(self.face_areas), size=n, p=self.face_areas / self.area)

@@ -109,20 +109,19 @@ def surface_steps(hand, target, depsgraph=None, with_mesh=False, check_size=None
     check_target(target)
     m = hand_space(hand, target)
     depsgraph = depsgraph or bpy.context.evaluated_depsgraph_get()
-    analytic = _analytic(target, m)
-    if analytic is not None and not with_mesh:
-        return analytic
     verts, tris = evaluated_triangles(target, depsgraph, m)
-    if analytic is not None:
-        return analytic, (verts, tris)
     yield 0.1, "reading the mesh"
     if len(tris) == 0:
         raise HandshapeError(f"Target '{target.name}' has no faces: a grasp needs a closed surface, so fill it "
                              "(Edit Mode > Face > Fill) or pick another mesh")
+    # Even an Add Object primitive: its bounding box can hide a vertex moved to NaN.
     bad = int((~(np.abs(verts) < 1e30).all(axis=1)).sum())  # NaN, inf, or FLT_MAX (how RNA stores inf)
     if bad:
         raise HandshapeError(f"Target '{target.name}' has {bad} {'vertex' if bad == 1 else 'vertices'} with NaN or "
                              "infinite coordinates: fix or delete them in Edit Mode")
+    analytic = _analytic(target, m)
+    if analytic is not None:
+        return (analytic, (verts, tris)) if with_mesh else analytic
     if check_size is not None:
         check_size(principal_extents(verts[used_vertices(tris, len(verts))]))
         yield 0.2, "measuring the mesh"

@@ -11,7 +11,9 @@ the best candidate, and as boxes hug the surface those are few.
 
 Inside/outside comes from the angle-weighted pseudo-normal of the closest feature (face,
 edge or vertex; Bærentzen & Aanæs 2005): for a closed, consistently wound mesh the sign of
-(p - closest) . pseudo-normal is the sign of the signed distance.
+(p - closest) . pseudo-normal is the sign of the signed distance. Any other mesh is grasped as
+the boundary of its solid, signed by the winding number where the pseudo-normal cannot vouch
+(solver/grasped.py).
 """
 from __future__ import annotations
 
@@ -19,6 +21,7 @@ import numpy as np
 
 from .mesh_topology import (edge_normal_sums, edge_topology, open_edges, principal_extents, shell_centre,
                             signed_volumes, solid_centre, used_vertices, vertex_normal_sums)
+from .grasped import GraspedMesh
 from .surface import Surface, _normalize
 
 # Where on its triangle a closest point lies; indexes the per-triangle pseudo-normal table.
@@ -175,15 +178,15 @@ class _BoxTree:
 
 
 class MeshSurface(Surface):
-    """A triangle mesh in world coordinates, meant to be closed and consistently wound.
+    """A triangle mesh in world coordinates, as the boundary of its solid (SPEC 10).
 
     Besides the Surface interface it keeps `vertices` (coincident ones merged, so a mesh split
-    along seams still counts as closed), `triangles` (zero-area ones dropped, wound outward),
-    `face_normals`, `face_areas`, `area`, `volume`, `bounds` (lowest and highest corner), and
-    for the caller to pass on: `closed` (every edge shared by exactly two triangles), `holes`
-    (boundary edges) and `warnings`. Open or non-manifold meshes still answer every query by
-    the same pseudo-normal rule, but their inside/outside means little near the holes, and
-    their volume is measured from the vertex mean.
+    along seams still counts as closed), `triangles` (zero-area ones dropped, wound outward;
+    for a soup, an open or an inconsistently wound mesh those of its solid's boundary),
+    `face_normals`, `face_areas`, `area`, `volume`, `bounds` (lowest and highest corner),
+    `grasped` (solver/grasped.py), and for the caller to pass on: `closed` (its solid is
+    bounded: every edge shared by exactly two triangles, or a solid by winding number),
+    `holes` (boundary edges of a closed piece) and `warnings`.
     """
 
     kind = "MESH"
@@ -207,13 +210,19 @@ class MeshSurface(Surface):
         if not keep.all():
             self.warnings.append(f"dropped {_count(np.count_nonzero(~keep), 'zero-area triangle')}")
             triangles, corners, cross, double_area = triangles[keep], corners[keep], cross[keep], double_area[keep]
+        self.grasped = GraspedMesh(vertices, triangles)
+        if self.grasped.solid is not None:
+            vertices, triangles = self.grasped.vertices, self.grasped.triangles
+            corners = vertices[triangles]
+            cross = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+            double_area = np.linalg.norm(cross, axis=1)
 
         used = vertices[used_vertices(triangles, len(vertices))]
         origin = used.mean(axis=0)
         relative = corners - origin
         tetra_volumes = signed_volumes(relative)
         self.volume = float(tetra_volumes.sum())
-        if self.volume < 0:
+        if self.volume < 0 and self.grasped.solid is None:
             triangles, corners, relative = triangles[:, [0, 2, 1]], corners[:, [0, 2, 1]], relative[:, [0, 2, 1]]
             cross, tetra_volumes, self.volume = -cross, -tetra_volumes, -self.volume
             self.warnings.append("the triangles faced inward (negative volume): their winding was flipped")
@@ -226,7 +235,9 @@ class MeshSurface(Surface):
         edge_of_triangle = self._read_topology(len(vertices))
         self._feature_normals = self._pseudo_normals(corners, edge_of_triangle).reshape(-1, 3)
 
-        if self.closed and self.volume > 1e-9 * diagonal ** 3:
+        if self.grasped.solid is not None:
+            self._take_the_solid()
+        elif self.closed and self.volume > 1e-9 * diagonal ** 3:
             self.centre_of_mass = solid_centre(origin, relative, tetra_volumes, self.volume)
         else:
             self.centre_of_mass = shell_centre(corners, self.face_areas, self.area)
@@ -250,6 +261,15 @@ class MeshSurface(Surface):
         self._tree = cKDTree(centroids)
         self._neighbours = min(int(neighbours), len(centroids))
         self._boxes = _BoxTree(corners)
+
+    def _take_the_solid(self):
+        """Volume, centre of mass and closedness from the solid: its boundary mesh is open
+        along the rims of clipped faces, yet the solid it bounds is well defined."""
+        solid = self.grasped.solid
+        self.volume, self.centre_of_mass = solid.volume, solid.centre_of_mass
+        self.closed, self.holes = True, 0
+        self.warnings = [w for w in self.warnings if w.startswith("dropped")]
+        self.warnings.append(self.grasped.note)
 
     def _read_topology(self, n_vertices):
         """Sets closed and holes, warns about non-manifold edges and inconsistent winding, and
@@ -356,12 +376,14 @@ class MeshSurface(Surface):
             best_triangle[unsure] = unsure_triangle
         return best_triangle
 
-    def closest(self, points):
-        """Exact closest points on the triangles and the pseudo-normals of the features they lie on."""
+    def _query(self, points):
+        """Closest points (..., 3), their features' pseudo-normals, and per point its nearest
+        triangle and whether the closest point lies inside its face (flat, -1 where not finite)."""
         points = np.asarray(points, dtype=float)
         flat = points.reshape(-1, 3)
         closest = np.full(flat.shape, np.nan)
         normals = np.full(flat.shape, np.nan)
+        triangles, on_face = np.full(len(flat), -1), np.zeros(len(flat), bool)
         # Non-finite queries (say, the NaN of a missed exit_point) answer NaN instead of breaking the batch.
         finite = np.flatnonzero(np.isfinite(flat).all(axis=1))
         finite = finite[_z_order(flat[finite])]
@@ -370,14 +392,32 @@ class MeshSurface(Surface):
             triangle = self._nearest_triangles(flat[block])
             closest[block], feature = self._closest_features(flat[block], triangle)
             normals[block] = np.take(self._feature_normals, 7 * triangle + feature, axis=0)
-        return closest.reshape(points.shape), normals.reshape(points.shape)
+            triangles[block], on_face[block] = triangle, feature == _FACE
+        return closest.reshape(points.shape), normals.reshape(points.shape), triangles, on_face
+
+    def closest(self, points):
+        """Exact closest points on the triangles and the pseudo-normals of the features they lie on."""
+        closest, normals, _, _ = self._query(points)
+        return closest, normals
 
     def sdf(self, points):
         points = np.asarray(points, dtype=float)
-        closest, normals = self.closest(points)
+        closest, normals, triangle, on_face = self._query(points)
         offset = points - closest
         distance = np.linalg.norm(offset, axis=-1)
-        return np.where(np.einsum("...i,...i->...", offset, normals) < 0, -distance, distance)
+        pseudo_inside = np.einsum("...i,...i->...", offset, normals) < 0
+        if self.grasped.solid is None:
+            return np.where(pseudo_inside, -distance, distance)
+        flat = points.reshape(-1, 3)
+        finite = triangle >= 0
+        inside = pseudo_inside.reshape(-1).copy()
+        inside[finite] = self.grasped.inside(flat[finite], inside[finite], triangle[finite], on_face[finite])
+        return np.where(inside.reshape(distance.shape), -distance, distance)
+
+    def inside(self, points):
+        if self.grasped.solid is None:
+            return self.sdf(points) < 0.0
+        return self.grasped.solid.inside(points)
 
     def sample(self, n, rng):
         triangle = rng.choice(len(self.triangles), size=n, p=self.face_areas / self.area)

@@ -285,6 +285,10 @@ def proxy_for(surface: Surface):
     return GridProxy(surface)
 
 
+REGION_PROBES = 16           # nodes of a region off the shell that ask the solid
+MIXED_REGION_PROBES = 512    # when those disagree: the region runs through a hole
+
+
 class GridProxy(Surface):
     """The fast search stand-in of a mesh: its signed distance on a voxel grid, trilinear.
 
@@ -314,7 +318,7 @@ class GridProxy(Surface):
         shell = np.zeros(self.shape, bool)
         shell[tuple(cells.T)] = True
         shell = ndimage.binary_dilation(shell)
-        inside = ndimage.binary_fill_holes(shell) & ~shell
+        inside = self._inside_voxels(exact, shell, lo)
         voxels_away = ndimage.distance_transform_edt(~shell)
         far = voxels_away * self.voxel
         grid = np.where(inside, -far, far)
@@ -325,6 +329,41 @@ class GridProxy(Surface):
         _, i = self.tree.query(xyz)
         grid[tuple(nodes.T)] = np.einsum("ij,ij->i", xyz - points[i], normals[i])
         self.grid = grid
+
+    def _inside_voxels(self, exact, shell, lo):
+        """Nodes inside the object, off the shell. A closed piece: filled from the shell. A solid
+        (solver/grasped.py) may leak through a hole in its faces, so each connected region off
+        the shell asks the solid at a few of its nodes; a region they disagree on (it runs
+        through a hole) takes, node by node, the answer of the nearest of more asked nodes."""
+        from scipy import ndimage
+        from scipy.spatial import cKDTree
+        grasped = getattr(exact, "grasped", None)
+        if grasped is None or grasped.solid is None:
+            return ndimage.binary_fill_holes(shell) & ~shell
+        labels, count = ndimage.label(~shell)
+        flat = labels.ravel()
+        order = np.argsort(flat, kind="stable")
+        starts = np.searchsorted(flat[order], np.arange(1, count + 2))
+        sizes = np.diff(starts)
+        # Up to REGION_PROBES nodes a region, spread over it, all asked at once.
+        probes = np.minimum(sizes, REGION_PROBES)
+        region = np.repeat(np.arange(count), probes)
+        rank = np.arange(len(region)) - np.repeat(np.cumsum(probes) - probes, probes)
+        asked = order[starts[region] + (rank * (sizes[region] - 1)) // np.maximum(probes[region] - 1, 1)]
+        answer = exact.inside(self._node_points(asked, lo))
+        votes = np.bincount(region, answer, count)
+        inside = np.zeros(flat.shape, bool)
+        inside[order[starts[0]:]] = np.repeat(votes == probes, sizes)
+        for r in np.flatnonzero((votes > 0) & (votes < probes)):
+            nodes = order[starts[r]:starts[r + 1]]
+            asked = nodes[np.linspace(0, len(nodes) - 1, min(len(nodes), MIXED_REGION_PROBES)).astype(int)]
+            answer = exact.inside(self._node_points(asked, lo))
+            _, nearest = cKDTree(self._node_points(asked, lo)).query(self._node_points(nodes, lo))
+            inside[nodes] = answer[nearest]
+        return inside.reshape(shell.shape)
+
+    def _node_points(self, flat_index, lo):
+        return lo + np.column_stack(np.unravel_index(flat_index, self.shape)) * self.voxel
 
     def _interpolate(self, points):
         p = np.asarray(points, float)

@@ -26,8 +26,14 @@ STOP_BISECTIONS = 8   # 2 degrees / 256: hundredths of a millimetre at the finge
 # Closing order (SPEC 4): index, middle, ring, little, then the thumb; in each digit from
 # the palm outward. The thumb first rolls in front of the palm (thumb_tr) so that its
 # flexions close it against the object and not alongside the fingers.
-JOINT_ORDER = [f"{f}_{j}" for f in FINGERS for j in ("mcp", "pip", "dip")] + ["thumb_tm", "thumb_mcp", "thumb_ip"]
+FINGER_JOINTS = [f"{f}_{j}" for f in FINGERS for j in ("mcp", "pip", "dip")]
+THUMB_JOINTS = ["thumb_tm", "thumb_mcp", "thumb_ip"]
+JOINT_ORDER = FINGER_JOINTS + THUMB_JOINTS
 THUMB_PRESHAPE = {"thumb_tr": 75.0, "thumb_tm": -10.0}
+# Rolls of the thumb's base (degrees) tried in turn when its closing at the preshape's roll
+# passes the object by: the first whose closing meets it is taken.
+THUMB_ROLLS = (75.0, 60.0, 90.0, 45.0, 30.0, 100.0)
+TURN_CHECKS = 8   # poses checked along a roll of the open thumb
 PHALANGES = [f"{f}_{p}" for f in FINGERS for p in ("proximal", "middle", "distal")] + \
     ["thumb_proximal", "thumb_distal"]
 PALM_CENTRE = np.array([0.45, 0.0, -0.02])   # between the metacarpal heads, in hand lengths (H frame)
@@ -41,7 +47,8 @@ def moved_segments(dof):
     """The segments a joint's rotation moves: its own bone and every bone beyond it."""
     digit, joint = dof.split("_", 1)
     if digit == "thumb":
-        chain = {"tm": ("metacarpal", "proximal", "distal"), "mcp": ("proximal", "distal"), "ip": ("distal",)}
+        chain = {"tr": ("metacarpal", "proximal", "distal"), "tm": ("metacarpal", "proximal", "distal"),
+                 "mcp": ("proximal", "distal"), "ip": ("distal",)}
     else:
         chain = {"mcp": ("proximal", "middle", "distal"), "pip": ("middle", "distal"), "dip": ("distal",)}
     return [_SEG[f"{digit}_{p}"] for p in chain[joint]]
@@ -156,10 +163,13 @@ def _others_overlap(model, heads, tails, radii, moved):
               not (SEGMENTS[i].endswith("metacarpal") and digit != "thumb")]
     a = np.repeat(moved, len(others))
     b = np.tile(others, len(moved))
+    metacarpal = np.array([s.endswith("metacarpal") for s in SEGMENTS])
     if digit != "thumb":
         # Fingers rise out of the palm: only their neighbours' phalanges and the thumb count.
-        keep = ~np.array([SEGMENTS[j].endswith("metacarpal") for j in b])
-        a, b = a[keep], b[keep]
+        keep = ~metacarpal[b]
+    else:
+        keep = ~(metacarpal[a] & metacarpal[b])  # the palm is one piece of skin
+    a, b = a[keep], b[keep]
     d = segment_distance(heads[a], tails[a], heads[b], tails[b])
     return float((radii[a] + radii[b] - d).max()) if len(a) else -np.inf
 
@@ -244,12 +254,44 @@ def close_steps(model: HandModel, query, wrist, step=math.radians(2.0)):
     """
     q = preshape(model)
     stops = []
-    for n, dof in enumerate(JOINT_ORDER):
+    for n, dof in enumerate(FINGER_JOINTS):
         yield n / len(JOINT_ORDER), f"closing {dof.replace('_', ' ')}"
         angle, reason = close_joint(JointSweep(model, query, wrist, q, dof), step)
         q[DOF_INDEX[dof]] = angle
         stops.append((dof, angle, reason))
-    return q, stops
+    yield len(FINGER_JOINTS) / len(JOINT_ORDER), "closing the thumb"
+    q, thumb_stops = close_thumb(model, query, wrist, q, step)
+    return q, stops + thumb_stops
+
+
+def close_thumb(model, query, wrist, q, step):
+    """The thumb's joints closed in turn from the open thumb, at the preshape's roll or, when
+    that closing touches nothing, at the first roll of THUMB_ROLLS (the open thumb turned to
+    it clear of everything) whose closing meets the object: (angles, stops), a stop for the
+    roll when it changed."""
+    tr = DOF_INDEX["thumb_tr"]
+    lo, hi = model.limits[tr]
+    first = None
+    for roll in THUMB_ROLLS:
+        trial = q.copy()
+        trial[tr] = float(np.clip(math.radians(roll), lo, hi))
+        if first is not None and not _roll_clear(model, query, wrist, q, trial[tr]):
+            continue
+        stops = [] if first is None else [("thumb_tr", float(trial[tr]), "turned to meet the object")]
+        for dof in THUMB_JOINTS:
+            angle, reason = close_joint(JointSweep(model, query, wrist, trial, dof), step)
+            trial[DOF_INDEX[dof]] = angle
+            stops.append((dof, angle, reason))
+        if any(reason == "object" for _, _, reason in stops):
+            return trial, stops
+        first = first or (trial, stops)
+    return first
+
+
+def _roll_clear(model, query, wrist, q, target):
+    """Whether the open thumb rolls from its pose in q to `target` touching nothing."""
+    sweep = JointSweep(model, query, wrist, q, "thumb_tr")
+    return not any(sweep.blocked(a) for a in np.linspace(q[sweep.i], target, TURN_CHECKS)[1:])
 
 
 def _confirmed(query, capsules_at, angle, start, tries=20):
@@ -296,10 +338,8 @@ def check_size(model: HandModel, extents):
 def wrap_steps(model: HandModel, surface, query=None, direction=None, step_degrees=2.0, start_point=np.zeros(3)):
     """`wrap` as a solve that yields (fraction, stage) between its pieces (solver/progress.py)."""
     query = query or SurfaceQuery(surface)
-    if not getattr(surface, "closed", True):
-        warnings = [f"the mesh has {surface.holes} boundary edges: the wrap uses the surface where it is"]
-    else:
-        warnings = []
+    grasped = getattr(surface, "grasped", None)
+    warnings = [grasped.note] if grasped is not None and grasped.solid is not None else []
     check_size(model, surface.extents)
     yield 0.0, "facing the object"
     start = wrist_facing(model, surface, direction, start_point)

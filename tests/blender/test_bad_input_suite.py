@@ -169,10 +169,11 @@ def flat_plane(s):
     target(mesh_object("Plane", [(0, 0, 0), (0.05, 0, 0), (0.05, 0.05, 0), (0, 0.05, 0)], [(0, 1, 2, 3)]))
 
 
-def box_with(value):
+def box_with(value, primitive=False):
     def spoil(s):
         obj = target(api.add_object(shape="BOX", dimensions=(0.04,) * 3, location=IN_FRONT, name="Box"))
-        obj.handshape.primitive = ""  # a mesh of the user's, not an Add Object primitive
+        if not primitive:
+            obj.handshape.primitive = ""  # a mesh of the user's, not an Add Object primitive
         obj.data.vertices[0].co.x = value
         obj.data.vertices[3].co.z = value
     return spoil
@@ -482,6 +483,7 @@ CASES = [
     Case("calculate/flat plane", "calculate", flat_plane, "ERROR", FLAT),
     Case("calculate/nan", "calculate", box_with(math.nan), "ERROR", NOT_FINITE),
     Case("calculate/inf", "calculate", box_with(math.inf), "ERROR", NOT_FINITE),
+    Case("calculate/nan in an Add Object box", "calculate", box_with(math.nan, primitive=True), "ERROR", NOT_FINITE),
     *[Case(f"calculate/too large {g.lower()}", "calculate", too_large(g), "ERROR", LARGE, {"grasp": g})
       for g in precision.GRASPS],
     *[Case(f"calculate/too small {g.lower()}", "calculate", too_small(g), "ERROR", SMALL, {"grasp": g})
@@ -509,6 +511,7 @@ CASES = [
     Case("wrap/no faces", "wrap", edges_only, "ERROR", NO_FACES),
     Case("wrap/flat plane", "wrap", flat_plane, "ERROR", FLAT),
     Case("wrap/nan", "wrap", box_with(math.nan), "ERROR", NOT_FINITE),
+    Case("wrap/nan in an Add Object box", "wrap", box_with(math.nan, primitive=True), "ERROR", NOT_FINITE),
     Case("wrap/inf", "wrap", box_with(math.inf), "ERROR", NOT_FINITE),
     Case("wrap/too large", "wrap", too_large("WRAP"), "ERROR", WRAP_LARGE.replace("{name}", "Sphere")),
     Case("wrap/too small", "wrap", too_small("WRAP"), "ERROR", WRAP_SMALL),

@@ -230,15 +230,36 @@ def test_inside_out_mesh_is_flipped():
     np.testing.assert_allclose(normal, [0, 0, 1])
 
 
-def test_open_mesh_reports_its_holes():
+def test_an_open_mesh_is_grasped_as_the_solid_its_winding_number_encloses():
     vertices, triangles = box_mesh(np.ones(3))
     top = (vertices[triangles][:, :, 2] > 0).all(axis=1)
     mesh = MeshSurface(vertices, triangles[~top])
-    assert not mesh.closed and mesh.holes == 4
-    assert any("open" in w and "4 boundary edges" in w for w in mesh.warnings)
-    # No volume to weigh, so the centre of mass falls back to the area centroid of the five faces.
-    np.testing.assert_allclose(mesh.centre_of_mass, [0, 0, -0.1], atol=1e-15)
+    # Without its top the box still encloses, by winding number, the whole box (SPEC 10).
+    assert mesh.grasped.solid is not None and mesh.closed and mesh.holes == 0
+    assert any("winding number" in w for w in mesh.warnings)
+    assert mesh.volume == pytest.approx(1.0, rel=0.03)
+    np.testing.assert_allclose(mesh.centre_of_mass, [0, 0, 0], atol=0.02)
     assert mesh.sdf(np.array([0.0, 0.0, -0.3])) == pytest.approx(-0.2)
+    # Under the missing top is inside, above it outside; the distance is to the faces there are.
+    assert mesh.sdf(np.array([0.0, 0.0, 0.45])) < 0 < mesh.sdf(np.array([0.0, 0.0, 0.7]))
+
+
+def test_a_soup_of_overlapping_parts_is_grasped_by_its_outer_surface():
+    a, ta = box_mesh(np.ones(3))
+    b, tb = box_mesh(np.ones(3))
+    vertices, triangles = np.vstack([a, b + 0.5]), np.vstack([ta, tb + len(a)])
+    mesh = MeshSurface(vertices, triangles)
+    # The union of two unit boxes overlapping in an eighth: volume 2 - 1/8.
+    assert mesh.volume == pytest.approx(2 - 1 / 8, rel=0.01)
+    # Inside the overlap the nearest faces are buried ones, which the surface no longer has:
+    # the depth is to the union's outer surface, its concave edge at x = 0.5, y = 0.
+    assert mesh.sdf(np.array([0.25, 0.25, 0.25])) == pytest.approx(-np.sqrt(1 / 8), abs=1e-6)
+    points, normals = mesh.sample(400, np.random.default_rng(0))
+    inside_a = (np.abs(points) < 0.5 - 1e-9).all(axis=1)
+    inside_b = (np.abs(points - 0.5) < 0.5 - 1e-9).all(axis=1)
+    assert not (inside_a | inside_b).any()  # no sample on a buried face
+    outside = points + 1e-4 * normals
+    assert not ((np.abs(outside) < 0.5).all(axis=1) | (np.abs(outside - 0.5) < 0.5).all(axis=1)).any()
 
 
 def test_coincident_vertices_are_merged_and_degenerate_triangles_dropped():
@@ -250,18 +271,20 @@ def test_coincident_vertices_are_merged_and_degenerate_triangles_dropped():
     assert mesh.warnings == ["dropped 1 zero-area triangle"]
 
 
-def test_inconsistent_winding_and_non_manifold_edges_are_reported():
+def test_inconsistent_winding_and_non_manifold_edges_are_mended_by_the_solid():
     vertices, triangles = box_mesh(np.ones(3))
     triangles[0] = triangles[0, ::-1]
     mesh = MeshSurface(vertices, triangles)
-    assert mesh.closed and any("3 edges with the same direction" in w for w in mesh.warnings)
-    # Two tetrahedra sharing one edge: that edge has four triangles.
+    assert mesh.closed and mesh.volume == pytest.approx(1.0, rel=1e-9)
+    assert mesh.sdf(np.zeros(3)) == pytest.approx(-0.5) and mesh.sdf(np.array([0.0, 0.0, 0.9])) == pytest.approx(0.4)
+    # Two tetrahedra sharing one edge: that edge has four triangles; each is a solid of its own.
     tetrahedron = np.array([[0, 2, 1], [0, 1, 3], [1, 2, 3], [0, 3, 2]])
     vertices = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [0, -1, 0], [0, 0, -1]], float)
     second = np.array([0, 1, 4, 5])[np.array([[0, 1, 2], [0, 3, 1], [1, 3, 2], [0, 2, 3]])]
     mesh = MeshSurface(vertices, np.vstack([tetrahedron, second]))
-    assert not mesh.closed and mesh.holes == 0
-    assert any("1 edge shared by more than two triangles" in w for w in mesh.warnings)
+    assert mesh.closed and mesh.volume == pytest.approx(2 / 6, rel=0.01)
+    assert mesh.sdf(np.array([0.1, 0.1, 0.1])) < 0 and mesh.sdf(np.array([0.1, -0.1, -0.1])) < 0
+    assert mesh.sdf(np.array([0.1, 0.3, -0.3])) > 0
 
 
 @pytest.mark.parametrize("vertices, triangles, message", [

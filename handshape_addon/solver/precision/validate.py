@@ -14,6 +14,7 @@ from .contacts import GRASPS, SAMPLES_PER_SEGMENT, SEGMENT_DIGIT, SEGMENT_INDEX,
 from .results import Contact, GraspCandidate
 
 LINE_CONTACT = 0.3e-3
+WALL_PROBES = (0.4e-3, 1e-3, 2e-3)  # metres past the thumb contact the crossing test also looks
 
 
 def overlap_pairs():
@@ -199,7 +200,12 @@ def opposition(surface, points, normals, wrist):
     thumb_angle = np.arccos(np.clip(np.einsum("ni,ni->n", direction, -thumb_n), -1, 1))
     mean_normal = normalize(normals[:, 1:].mean(axis=1))
     finger_angle = np.arccos(np.clip(np.einsum("ni,ni->n", direction, mean_normal), -1, 1))
-    inner = thumb[:, None] + (vf - thumb)[:, None] * np.linspace(0.1, 0.9, 9)[:, None]
+    # Along the line, and just past the thumb's contact into a thin wall (a shell, a ring's
+    # tube), which the line may cross there only.
+    width = np.linalg.norm(vf - thumb, axis=1, keepdims=True)
+    t = np.concatenate([np.linspace(0.1, 0.9, 9)[None].repeat(len(thumb), 0),
+                        np.clip(np.array(WALL_PROBES)[None] / np.maximum(width, 1e-9), 0, 1)], axis=1)
+    inner = thumb[:, None] + (vf - thumb)[:, None] * t[..., None]
     crosses = (surface.sdf(inner) < 0).any(axis=1)
     # The thesis condition (4.3) in the hand frame: equal x and z of thumb and combined fingers.
     local = np.einsum("nji,nj->ni", wrist[:, :3, :3], vf - thumb)
