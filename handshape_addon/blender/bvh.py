@@ -113,7 +113,10 @@ class BVHSurface(Surface):
         yield 0.55, "building the mesh's search tree"
         for start in range(0, len(f), 200_000):
             part = feats[start:start + 200_000, 1:]
-            part /= np.maximum(np.sqrt(np.einsum("fki,fki->fk", part, part))[..., None], 1e-300)
+            length = np.sqrt(np.einsum("fki,fki->fk", part, part))[..., None]
+            part /= np.maximum(length, 1e-300)
+            # Faces meeting back to back (a fin, the rim of a clipped face) sum to no direction: the face's own.
+            part[:] = np.where(length > 1e-12, part, face[start:start + 200_000, None, :])
             yield 0.55 + 0.1 * start / len(f), "building the mesh's search tree"
         return feats
 

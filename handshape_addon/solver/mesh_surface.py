@@ -299,7 +299,9 @@ class MeshSurface(Surface):
         angle = np.arctan2(np.linalg.norm(np.cross(to_next, to_previous), axis=2),
                            np.einsum("fki,fki->fk", to_next, to_previous))
         vertex = _normalize(vertex_normal_sums(self.triangles, angle, face, len(self.vertices))[self.triangles])
-        return np.concatenate([face[:, None, :], edge, vertex], axis=1)
+        features = np.concatenate([face[:, None, :], edge, vertex], axis=1)
+        # Faces meeting back to back (a fin, the rim of a clipped face) sum to no direction: the face's own.
+        return np.where(np.linalg.norm(features, axis=2, keepdims=True) > 0.5, features, face[:, None, :])
 
     def _squared_distances(self, points, triangle):
         """Squared distances from points[:, i] (3, N) to triangle[i] (N,).

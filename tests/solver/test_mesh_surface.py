@@ -4,7 +4,7 @@ from scipy.spatial.transform import Rotation
 
 from handshape_addon.solver import mesh_surface
 from handshape_addon.solver.mesh_surface import MeshSurface
-from handshape_addon.solver.surface import Box, Cylinder, Sphere
+from handshape_addon.solver.surface import Box, Cylinder, GridProxy, Sphere
 
 # Corners of the unit cube as bits (x, y, z) of the index, faces wound outward.
 CUBE_CORNERS = np.array([[(i >> 0) & 1, (i >> 1) & 1, (i >> 2) & 1] for i in range(8)], float) - 0.5
@@ -374,3 +374,15 @@ def test_query_shapes_and_non_finite_points():
     assert np.isnan(sdf[1, 2]) and np.isnan(closest[1, 2]).all()
     assert np.isfinite(np.delete(sdf.ravel(), 7)).all()
     assert mesh.sdf(np.array([0.0, 0.0, 2.0])) == pytest.approx(1.5)
+
+
+def test_the_search_proxy_of_an_open_box_knows_its_inside():
+    """Flood-filling the sampled shell leaks through the missing top; the proxy asks the solid."""
+    vertices, triangles = box_mesh(np.full(3, 0.06))
+    top = (vertices[triangles][:, :, 2] > 0).all(axis=1)
+    mesh = MeshSurface(vertices, triangles[~top])
+    proxy = GridProxy(mesh)
+    inside = np.array([[0.0, 0.0, 0.0], [0.01, -0.01, -0.02], [0.0, 0.0, 0.02]])
+    outside = np.array([[0.0, 0.0, 0.05], [0.05, 0.0, 0.0]])
+    assert (proxy.sdf(inside) < 0).all() and (proxy.sdf(outside) > 0).all()
+    np.testing.assert_allclose(proxy.sdf(inside[:2]), mesh.sdf(inside[:2]), atol=2.5e-3)
