@@ -48,10 +48,7 @@ import handshape_addon  # noqa: E402
 from handshape_addon import api as hs  # noqa: E402
 from handshape_addon.solver import DOF_NAMES, load_model  # noqa: E402
 
-try:
-    from handshape_addon.errors import HandshapeError  # noqa: E402
-except ImportError:  # the layout before the errors module
-    from handshape_addon.api import HandshapeError  # noqa: E402
+from handshape_addon.errors import HandshapeError  # noqa: E402
 
 PRECISION = ("PINCH", "TRIPOD", "FIVE_FINGER", "LATERAL")
 CONTACT_TOL = 1e-3 + 0.25e-3     # 1 mm, plus what sampling the capsule axis at 33 points can add

@@ -7,8 +7,11 @@ other objects keep theirs.
 """
 from __future__ import annotations
 
+import numpy as np
 from bpy_extras import anim_utils
+from mathutils import Matrix
 
+from ..solver.animation import interpolate
 from . import pose
 
 
@@ -76,6 +79,24 @@ def set_interpolation(obj, data_paths, frame_start, frame_end, interpolation):
                     k.interpolation = interpolation
 
 
+def _same_way_round(root, previous, key):
+    """The sign of the root's quaternion for `key` that turns the wrist from the previous key
+    the way the solver checked (solver.animation.interpolate): usually the shorter way round;
+    for a half turn both ways are as short, and only the solver's choice is safe."""
+    previous_key, previous_quat = previous
+    rest = root.bone.matrix_local.to_3x3()
+    _, expected = interpolate(previous_key, key, np.array([0.5]))
+    expected = Matrix(expected[0][:3, :3].tolist())
+
+    def miss(quat):
+        halfway = (previous_quat + quat).normalized()
+        turned = rest @ halfway.to_matrix() @ rest.inverted()
+        return sum(abs(a - b) for row_a, row_b in zip(turned, expected) for a, b in zip(row_a, row_b))
+
+    quat = root.rotation_quaternion.copy()
+    return quat if miss(quat) <= miss(-quat) else -quat
+
+
 def key_poses(hand, schedule, frame_start, frame_end):
     """Replace the hand's joint and root keys in the frame range by `schedule` (solver.animation.Key:
     frame, joint angles in radians, wrist 4x4 in armature space), interpolated linearly.
@@ -87,13 +108,13 @@ def key_poses(hand, schedule, frame_start, frame_end):
     channels = channels_of(hand, [pb.name for pb in hand.pose.bones])
     clear_range(hand, channels, frame_start, frame_end)
     root = pose.root(hand)
-    quat_prev = None
+    previous = None
     for key in schedule:
         pose.set_radians(hand, key.angles)
         pose.set_wrist(hand, [list(r) for r in key.wrist])
-        if quat_prev is not None and quat_prev.dot(root.rotation_quaternion) < 0:
-            root.rotation_quaternion = -root.rotation_quaternion  # keep the shorter way round
-        quat_prev = root.rotation_quaternion.copy()
+        if previous is not None:
+            root.rotation_quaternion = _same_way_round(root, previous, key)
+        previous = (key, root.rotation_quaternion.copy())
         for pb in hand.pose.bones:
             if pb == root:
                 insert(hand, pb, "location", key.frame)

@@ -34,15 +34,22 @@ def _translated(wrist, offset):
     return w
 
 
-def _quat(m):
-    """Unit quaternion (w, x, y, z) of a rotation matrix."""
+def quaternion_of(m):
+    """Unit quaternion (w, x, y, z), w >= 0, of a rotation matrix: from its largest component
+    (Shepperd), so a half turn, whose matrix is symmetric, keeps its axis."""
     r = m[:3, :3]
-    w = np.sqrt(max(0.0, 1 + r[0, 0] + r[1, 1] + r[2, 2])) / 2
-    x = np.copysign(np.sqrt(max(0.0, 1 + r[0, 0] - r[1, 1] - r[2, 2])) / 2, r[2, 1] - r[1, 2])
-    y = np.copysign(np.sqrt(max(0.0, 1 - r[0, 0] + r[1, 1] - r[2, 2])) / 2, r[0, 2] - r[2, 0])
-    z = np.copysign(np.sqrt(max(0.0, 1 - r[0, 0] - r[1, 1] + r[2, 2])) / 2, r[1, 0] - r[0, 1])
-    q = np.array([w, x, y, z])
-    return q / np.linalg.norm(q)
+    trace = r[0, 0] + r[1, 1] + r[2, 2]
+    k = int(np.argmax([trace, r[0, 0], r[1, 1], r[2, 2]]))
+    if k == 0:
+        q = np.array([1 + trace, r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]])
+    elif k == 1:
+        q = np.array([r[2, 1] - r[1, 2], 1 + r[0, 0] - r[1, 1] - r[2, 2], r[0, 1] + r[1, 0], r[0, 2] + r[2, 0]])
+    elif k == 2:
+        q = np.array([r[0, 2] - r[2, 0], r[0, 1] + r[1, 0], 1 + r[1, 1] - r[0, 0] - r[2, 2], r[1, 2] + r[2, 1]])
+    else:
+        q = np.array([r[1, 0] - r[0, 1], r[0, 2] + r[2, 0], r[1, 2] + r[2, 1], 1 + r[2, 2] - r[0, 0] - r[1, 1]])
+    q /= np.linalg.norm(q)
+    return -q if q[0] < 0 else q
 
 
 def _matrix(q):
@@ -56,7 +63,7 @@ def interpolate(a: Key, b: Key, t):
     """Poses between two keys (linear angles and position, normalised quaternion blend)."""
     t = np.asarray(t, float)
     angles = a.angles + t[:, None] * (b.angles - a.angles)
-    qa, qb = _quat(a.wrist), _quat(b.wrist)
+    qa, qb = quaternion_of(a.wrist), quaternion_of(b.wrist)
     if np.dot(qa, qb) < 0:
         qb = -qb
     wrists = np.zeros((len(t), 4, 4))

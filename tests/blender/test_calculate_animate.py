@@ -209,3 +209,22 @@ def test_linked_and_edit_mode_refused(tmp_path):
     with pytest.raises(RuntimeError, match="frame|end must come after"):
         api.calculate(hand, target, "PINCH")
         bpy.ops.handshape.animate(frame_start=10, frame_end=5)
+
+
+@pytest.mark.parametrize("axis", [(0.61, 0.22, 0.76), (-0.61, -0.22, -0.76), (0.0, 0.0, 1.0)])
+def test_a_half_turn_of_the_wrist_is_keyed_the_way_the_solver_checked_it(axis):
+    """A half turn has two equally short ways round; Blender must take the solver's."""
+    from handshape_addon.blender import pose
+    from handshape_addon.solver import animation
+    hand = api.add_hand()
+    axis = np.array(axis) / np.linalg.norm(axis)
+    half = np.eye(4)
+    half[:3, :3] = 2 * np.outer(axis, axis) - np.eye(3)  # rotation by pi about axis
+    half[:3, 3] = (0.1, 0.05, 0.0)
+    schedule = [animation.Key(1, np.zeros(len(DOF_NAMES)), np.eye(4)),
+                animation.Key(21, np.zeros(len(DOF_NAMES)), half)]
+    keys.key_poses(hand, schedule, 1, 21)
+    for frame in (6, 11, 16):
+        bpy.context.scene.frame_set(frame)
+        _, expected = animation.interpolate(*schedule, np.array([(frame - 1) / 20]))
+        np.testing.assert_allclose(np.array(pose.wrist(hand)), expected[0], atol=1e-4)

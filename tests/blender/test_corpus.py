@@ -7,8 +7,8 @@ Three kinds of check:
   target: each contact bone's skin within 1 mm of the surface (BVH nearest), no skin sample
   deeper than 1 mm inside the union of the mesh's parts (ray parity per part, never face
   normals); a wrap leaves no skin sample deeper than 0.5 mm;
-- the grasp is found (precision valid, wrap good): expected by issue 11, marked xfail per
-  family where it fails today.
+- the grasp is found (precision valid, wrap good) for every family; a known failure is a
+  strict xfail with its reason, so that its fix shows.
 Plans are kept per (case, grasp) for the module: the same deterministic scene is rebuilt for
 each test, so a second test of a case does not plan again.
 """
@@ -28,10 +28,7 @@ from blender_helpers import scene_state  # noqa: E402
 from handshape_addon import api as hs  # noqa: E402
 from handshape_addon.solver import DOF_NAMES, load_model  # noqa: E402
 
-try:
-    from handshape_addon.errors import HandshapeError  # noqa: E402
-except ImportError:  # the layout before the errors module
-    from handshape_addon.api import HandshapeError  # noqa: E402
+from handshape_addon.errors import HandshapeError  # noqa: E402
 
 CASES = {c.name: c for c in corpus_meshes.cases()}
 SKIN_TESSELLATION = 0.25e-3
@@ -44,18 +41,9 @@ GRASPED = {
     "taper": ("taper/cone-0", "TRIPOD"), "ring": ("ring/mug-0", "TRIPOD"), "tiny": ("tiny/box-bumps-1", "PINCH"),
     "reimport": ("reimport/stl-flipped-box-all-0", "PINCH"),
 }
-PRECISION_FAILS_TODAY = {
-    "soup": "issue 11: buried faces of the overlapping hulls (no valid grasp: contact gap, opposition)",
-    "taper": "issue 11: no opposing points within 20 degrees on a cone (the friction cone holds it)",
-}
+PRECISION_FAILS_TODAY = {}
 WRAP_FAILS_TODAY = {
-    "soup": "issue 11: fingers stop on faces buried in other hulls; thumb and fingers can reach but do not touch",
-    "open": "issue 11: 'the hand starts inside the object' on a box missing a face",
-    "flipped": "issue 11: the thumb can reach but does not touch (its TM blocked at the start)",
-    "gear": "issue 11: the middle finger can reach but does not touch (teeth)",
-    "taper": "issue 11: the thumb can reach but does not touch",
-    "reimport": "issue 11: the thumb can reach but does not touch (STL of a flipped box)",
-    "noisy": "issue 11, bpy 4.2 only (its Decimate makes another mesh): the little finger can reach, does not touch",
+    "gear": "the middle finger can reach a tooth's flank but its closing stops on the tooth's tip",
 }
 _plans = {}
 
@@ -77,7 +65,7 @@ def planned(name, grasp, hand, obj):
 
 
 def xfail_where(fails_today):
-    return [pytest.param(f, marks=pytest.mark.xfail(strict=False, reason=fails_today[f])) if f in fails_today
+    return [pytest.param(f, marks=pytest.mark.xfail(strict=True, reason=fails_today[f])) if f in fails_today
             else f for f in GRASPED]
 
 

@@ -197,7 +197,7 @@ def _fail_after(monkeypatch, module, name, calls):
 
 
 @pytest.mark.parametrize("job, module, name, calls", [
-    ("animate", keys, "insert", 100), ("animate", keys, "set_interpolation", 1),
+    ("animate", keys, "insert", 60), ("animate", keys, "set_interpolation", 1),
     ("wrap", keys, "insert", 300), ("wrap", pose, "set_wrist", 5),
     ("calculate", pose, "set_wrist", 1), ("calculate", results, "Vector", 7),
 ])
@@ -251,7 +251,7 @@ def test_a_shared_action_comes_back_for_every_user(monkeypatch):
     if hasattr(twin.animation_data, "action_slot"):
         twin.animation_data.action_slot = hand.animation_data.action_slot
     before = deep_file_state()
-    _fail_after(monkeypatch, keys, "insert", 120)
+    _fail_after(monkeypatch, keys, "insert", 60)  # in the third of at least four poses of every reach
     with pytest.raises(api.HandshapeError, match="failed half-way"):
         api.animate(hand, 1, 40)
     after = deep_file_state()
