@@ -16,6 +16,7 @@ import math
 import sys
 from pathlib import Path
 
+import bpy
 import numpy as np
 import pytest
 from mathutils import Vector
@@ -26,9 +27,8 @@ import corpus_meshes  # noqa: E402
 from blender_helpers import scene_state  # noqa: E402
 
 from handshape_addon import api as hs  # noqa: E402
-from handshape_addon.solver import DOF_NAMES, load_model  # noqa: E402
-
 from handshape_addon.errors import HandshapeError  # noqa: E402
+from handshape_addon.solver import DOF_NAMES, load_model  # noqa: E402
 
 CASES = {c.name: c for c in corpus_meshes.cases()}
 SKIN_TESSELLATION = 0.25e-3
@@ -45,6 +45,8 @@ PRECISION_FAILS_TODAY = {}
 WRAP_FAILS_TODAY = {
     "gear": "the middle finger can reach a tooth's flank but its closing stops on the tooth's tip",
 }
+if bpy.app.version < (5, 0, 0):  # their Decimate makes another noisy sphere than 5.0's
+    WRAP_FAILS_TODAY["noisy"] = "the little finger, past the end of the object, can reach its end but does not close on it"
 _plans = {}
 
 
