@@ -1,21 +1,22 @@
 """The surface a grasp touches (SPEC 10): any triangle mesh as the boundary of its solid.
 
-A mesh that is one closed, consistently wound piece bounds its solid with every face, and the
+A mesh that is one closed, consistently wound piece, none of its faces folded onto another,
+bounds its solid with every face, and the
 angle-weighted pseudo-normal of the nearest feature (Baerentzen and Aanaes 2005) signs every
 distance exactly. Anything else, a soup of overlapping parts, an open scan, flipped or doubled
 faces, is first made a `Solid` (inside where the winding number is >= 1/2): the grasped surface
 is its boundary, wound outward, without the faces buried in other parts. The pseudo-normal still
 signs a point whose nearest feature it can vouch for, the winding number the others:
 - the inside of a face that lies alone (no other part comes near it) on a closed part;
-- any feature of such a face whose edges and corners are manifold and consistently wound in the
-  boundary mesh (the rim of a clipped face is not).
+- any feature of such a face whose edges and corners are manifold, consistently wound and not
+  folded in the boundary mesh (the rim of a clipped face is not).
 Both the numpy and the BVH surface read their mesh through here.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from .mesh_topology import edge_topology, principal_extents, used_vertices
+from .mesh_topology import edge_topology, folded_edges, principal_extents, used_vertices
 from .solid import Solid, parts, unique_rows
 
 
@@ -26,12 +27,15 @@ def merged_mesh(vertices, triangles):
     return vertices, index[np.asarray(triangles)]
 
 
-def is_one_closed_piece(triangles, n_vertices):
+def is_one_closed_piece(vertices, triangles):
     """Whether the triangles form one closed surface, every edge shared by two triangles that
-    run it opposite ways: its faces are its solid's boundary."""
-    part, flip, closed = parts(triangles, n_vertices)
+    run it opposite ways and none folded: its faces are its solid's boundary."""
+    part, flip, closed = parts(triangles, len(vertices))
     # Wound inside out as a whole is fine (the surfaces flip it); a few faces flipped are not.
-    return bool(part.max() == 0 and closed.all() and (flip.all() or not flip.any()))
+    if not (part.max() == 0 and closed.all() and (flip.all() or not flip.any())):
+        return False
+    edge_id, uses = edge_topology(triangles, len(vertices))
+    return not folded_edges(vertices, triangles, edge_id, uses).any()
 
 
 class GraspedMesh:
@@ -44,7 +48,7 @@ class GraspedMesh:
     def __init__(self, vertices, triangles):
         self.solid = None
         self.vertices, self.triangles = vertices, triangles
-        if is_one_closed_piece(triangles, len(vertices)):
+        if is_one_closed_piece(vertices, triangles):
             return
         try:
             solid = Solid(vertices, triangles)
@@ -76,7 +80,7 @@ class GraspedMesh:
         edge_id, uses = edge_topology(self.triangles, n)
         directed = self.triangles[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
         forward = np.bincount(edge_id.ravel(), directed[:, 0] < directed[:, 1], len(uses))
-        good_edge = (uses == 2) & (forward == 1)
+        good_edge = (uses == 2) & (forward == 1) & ~folded_edges(self.vertices, self.triangles, edge_id, uses)
         bad_vertex = np.zeros(n, bool)
         bad_vertex[directed[~good_edge[edge_id.ravel()]].ravel()] = True
         return ~bad_vertex[self.triangles].any(axis=1)

@@ -371,7 +371,8 @@ class MeshSurface(Surface):
         if self._neighbours == len(self.triangles):
             return best_triangle
         # Beyond the k-th centroid no triangle is nearer than that distance minus the reach.
-        unsure = np.flatnonzero(centroid_distance[:, -1] - self._reach < np.sqrt(best_squared))
+        # Rounding can make a squared distance a hair negative: a NaN would skip the search.
+        unsure = np.flatnonzero(centroid_distance[:, -1] - self._reach < np.sqrt(np.maximum(best_squared, 0.0)))
         if unsure.size:
             unsure_squared, unsure_triangle = best_squared[unsure], best_triangle[unsure]
             self._boxes.improve(points[:, unsure], unsure_squared, unsure_triangle, self._squared_distances)

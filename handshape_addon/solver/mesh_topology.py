@@ -62,3 +62,22 @@ def vertex_normal_sums(triangles, corner_angles, face_normals, n_vertices):
     pseudo-normal of Baerentzen and Aanaes 2005, unnormalised)."""
     return np.column_stack([np.bincount(triangles.ravel(), (corner_angles * face_normals[:, None, i]).ravel(),
                                         n_vertices) for i in range(3)])
+
+
+FOLD = -0.999  # two faces across an edge whose normals are this close to opposite lie folded onto each other
+
+
+def folded_edges(vertices, triangles, edge_id, uses):
+    """Per edge: its two faces are folded onto each other (a concave polygon triangulated over
+    itself), where the faces of a closed piece overlap and no pseudo-normal can be trusted."""
+    corners = vertices[triangles]
+    normals = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-300)
+    order = np.argsort(edge_id.ravel(), kind="stable")
+    face = order // 3
+    start = np.r_[0, np.cumsum(uses)[:-1]]
+    two = np.flatnonzero(uses == 2)
+    folded = np.zeros(len(uses), bool)
+    a, b = face[start[two]], face[start[two] + 1]
+    folded[two] = np.einsum("ij,ij->i", normals[a], normals[b]) < FOLD
+    return folded

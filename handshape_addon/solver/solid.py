@@ -17,7 +17,7 @@ from functools import cached_property
 
 import numpy as np
 
-from .mesh_topology import signed_volumes, solid_centre
+from .mesh_topology import edge_topology, folded_edges, signed_volumes, solid_centre
 from .progress import run
 from .winding import WindingTree, dot, quartered
 
@@ -137,6 +137,11 @@ class Solid:
         part, flip, self._closed = parts(kept, len(self.vertices))
         self._part = part
         self._triangles = np.where(flip[:, None], kept[:, [0, 2, 1]], kept)
+        # A closed part whose faces fold onto each other (a concave polygon triangulated over
+        # itself) overlaps itself: it is measured as an open part is, by its winding number.
+        edge_id, uses = edge_topology(self._triangles, len(self.vertices))
+        folded = folded_edges(self.vertices, self._triangles, edge_id, uses)[edge_id].any(axis=1)
+        self._closed &= np.bincount(part, folded, part.max() + 1)[part] == 0
         yield 0.2, "building the winding-number tree"
         corners = self.vertices[self._triangles]
         self._tree = WindingTree(corners)

@@ -386,3 +386,21 @@ def test_the_search_proxy_of_an_open_box_knows_its_inside():
     outside = np.array([[0.0, 0.0, 0.05], [0.05, 0.0, 0.0]])
     assert (proxy.sdf(inside) < 0).all() and (proxy.sdf(outside) > 0).all()
     np.testing.assert_allclose(proxy.sdf(inside[:2]), mesh.sdf(inside[:2]), atol=2.5e-3)
+
+
+def test_a_cap_triangulated_over_itself_is_measured_by_its_solid():
+    """A box whose top is a fan around a point beyond its edge (a concave polygon triangulated
+    over itself): closed and consistently wound, yet its faces fold onto each other there, so
+    the pseudo-normals cannot be trusted; the winding number can."""
+    vertices, triangles = box_mesh(np.ones(3))
+    top = (vertices[triangles][:, :, 2] > 0).all(axis=1)
+    corners = [i for i in range(len(vertices)) if vertices[i, 2] > 0]
+    ring = sorted(corners, key=lambda i: np.arctan2(vertices[i, 1], vertices[i, 0]))
+    vertices = np.vstack([vertices, [0.9, 0.0, 0.5]])  # beyond the top's edge x = 0.5, in its plane
+    fan = [[len(vertices) - 1, ring[k], ring[(k + 1) % 4]] for k in range(4)]
+    mesh = MeshSurface(vertices, np.vstack([triangles[~top], fan]))
+    assert mesh.grasped.solid is not None
+    inside = np.array([[0.0, 0.0, 0.45], [0.3, 0.2, 0.3]])
+    outside = np.array([[0.7, 0.0, 0.45], [0.0, 0.0, 0.6], [0.45, 0.3, 0.55]])
+    assert (mesh.sdf(inside) < 0).all() and (mesh.sdf(outside) > 0).all()
+    assert mesh.volume == pytest.approx(1.0, rel=0.02)
