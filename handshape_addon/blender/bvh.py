@@ -20,11 +20,13 @@ from ..solver.wrap import SurfaceQuery
 
 
 class BVHSurface(Surface):
-    """A closed triangle mesh answered by Blender's BVH tree: exact closest points in C.
+    """A triangle mesh answered by Blender's BVH tree: exact closest points in C.
 
     Inside/outside comes from the angle-weighted pseudo-normal of the closest feature (the
     face, an edge or a vertex of the nearest triangle; Baerentzen and Aanaes 2005), exact for
-    closed meshes. Mass properties come from numpy.
+    one closed piece; any other mesh is grasped as the boundary of its solid, signed by the
+    winding number where the pseudo-normal cannot vouch (solver/grasped.py). Mass properties
+    come from numpy.
     """
 
     kind = "MESH"
@@ -76,7 +78,7 @@ class BVHSurface(Surface):
         self._features = yield from self._pseudo_normals(f, corners, area2, edge_id, len(v))
         if self.grasped.solid is not None:
             # The boundary is open along the rims of clipped faces; the solid it bounds is not.
-            self.volume, self.centre_of_mass = self.grasped.volume, self.grasped.centre_of_mass
+            self.volume, self.centre_of_mass = self.grasped.solid.volume, self.grasped.solid.centre_of_mass
             self.closed, self.holes = True, 0
         elif self.closed and self.volume > 0:
             self.centre_of_mass = solid_centre(origin, rel, tetra, self.volume)

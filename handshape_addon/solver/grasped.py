@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .mesh_topology import edge_topology, folded_edges, principal_extents, used_vertices
+from .mesh_topology import edge_topology, folded_edges
 from .solid import Solid, parts, unique_rows
 
 
@@ -41,9 +41,8 @@ def is_one_closed_piece(vertices, triangles):
 class GraspedMesh:
     """`vertices`, `triangles` of the grasped surface (merged vertices and non-degenerate
     triangles in, the caller's cleaning), and `solid` (None for one closed piece). For a solid,
-    also its `volume`, `centre_of_mass`, `extents` and `bounds`, and per surface triangle whether
-    the pseudo-normal signs points nearest to its face (`face_sure`) or to any of its features
-    (`sure`)."""
+    also the `note` for the user, and per surface triangle whether the pseudo-normal signs
+    points nearest to its face (`face_sure`) or to any of its features (`sure`)."""
 
     def __init__(self, vertices, triangles):
         self.solid = None
@@ -60,9 +59,6 @@ class GraspedMesh:
         self.note = self._describe(triangles, len(vertices))
         self.vertices, self.triangles, self.face_sure = solid.boundary_mesh()
         self.sure = self.face_sure & self._manifold_corners()
-        used = self.vertices[used_vertices(self.triangles, len(self.vertices))]
-        self.volume, self.centre_of_mass = self.solid.volume, self.solid.centre_of_mass
-        self.extents, self.bounds = principal_extents(used), (used.min(axis=0), used.max(axis=0))
 
     def _describe(self, triangles, n_vertices):
         """What made the mesh a solid to be worked out, for the user."""

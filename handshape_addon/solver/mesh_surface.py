@@ -232,7 +232,7 @@ class MeshSurface(Surface):
         self.face_normals = cross / double_area[:, None]
         self.face_areas = double_area / 2.0
         self.area = float(self.face_areas.sum())
-        edge_of_triangle = self._read_topology(len(vertices))
+        edge_of_triangle = self._read_topology(len(vertices), warn=self.grasped.solid is None)
         self._feature_normals = self._pseudo_normals(corners, edge_of_triangle).reshape(-1, 3)
 
         if self.grasped.solid is not None:
@@ -268,15 +268,17 @@ class MeshSurface(Surface):
         solid = self.grasped.solid
         self.volume, self.centre_of_mass = solid.volume, solid.centre_of_mass
         self.closed, self.holes = True, 0
-        self.warnings = [w for w in self.warnings if w.startswith("dropped")]
         self.warnings.append(self.grasped.note)
 
-    def _read_topology(self, n_vertices):
-        """Sets closed and holes, warns about non-manifold edges and inconsistent winding, and
+    def _read_topology(self, n_vertices, warn=True):
+        """Sets closed and holes, warns (with `warn`: a solid's boundary is open along its
+        clipped rims by design) about holes, non-manifold edges and inconsistent winding, and
         returns the undirected edge id of each triangle's edges AB, BC, CA."""
         edge_id, uses = edge_topology(self.triangles, n_vertices)
         self.holes, non_manifold = open_edges(uses)
         self.closed = self.holes == 0 and non_manifold == 0
+        if not warn:
+            return edge_id
         if self.holes:
             self.warnings.append(f"the mesh is open: {_count(self.holes, 'boundary edge')}")
         if non_manifold:

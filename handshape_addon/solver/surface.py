@@ -318,7 +318,7 @@ class GridProxy(Surface):
         shell = np.zeros(self.shape, bool)
         shell[tuple(cells.T)] = True
         shell = ndimage.binary_dilation(shell)
-        inside = self._inside_voxels(exact, shell, lo)
+        inside = self._inside_voxels(exact, shell)
         voxels_away = ndimage.distance_transform_edt(~shell)
         far = voxels_away * self.voxel
         grid = np.where(inside, -far, far)
@@ -330,7 +330,7 @@ class GridProxy(Surface):
         grid[tuple(nodes.T)] = np.einsum("ij,ij->i", xyz - points[i], normals[i])
         self.grid = grid
 
-    def _inside_voxels(self, exact, shell, lo):
+    def _inside_voxels(self, exact, shell):
         """Nodes inside the object, off the shell. A closed piece: filled from the shell. A solid
         (solver/grasped.py) may leak through a hole in its faces, so each connected region off
         the shell asks the solid at a few of its nodes; a region they disagree on (it runs
@@ -350,20 +350,21 @@ class GridProxy(Surface):
         region = np.repeat(np.arange(count), probes)
         rank = np.arange(len(region)) - np.repeat(np.cumsum(probes) - probes, probes)
         asked = order[starts[region] + (rank * (sizes[region] - 1)) // np.maximum(probes[region] - 1, 1)]
-        answer = exact.inside(self._node_points(asked, lo))
+        answer = exact.inside(self._node_points(asked))
         votes = np.bincount(region, answer, count)
         inside = np.zeros(flat.shape, bool)
         inside[order[starts[0]:]] = np.repeat(votes == probes, sizes)
         for r in np.flatnonzero((votes > 0) & (votes < probes)):
             nodes = order[starts[r]:starts[r + 1]]
             asked = nodes[np.linspace(0, len(nodes) - 1, min(len(nodes), MIXED_REGION_PROBES)).astype(int)]
-            answer = exact.inside(self._node_points(asked, lo))
-            _, nearest = cKDTree(self._node_points(asked, lo)).query(self._node_points(nodes, lo))
+            asked_points = self._node_points(asked)
+            _, nearest = cKDTree(asked_points).query(self._node_points(nodes))
+            answer = exact.inside(asked_points)
             inside[nodes] = answer[nearest]
         return inside.reshape(shell.shape)
 
-    def _node_points(self, flat_index, lo):
-        return lo + np.column_stack(np.unravel_index(flat_index, self.shape)) * self.voxel
+    def _node_points(self, flat_index):
+        return self.lo + np.column_stack(np.unravel_index(flat_index, self.shape)) * self.voxel
 
     def _interpolate(self, points):
         p = np.asarray(points, float)

@@ -20,9 +20,9 @@ _ROWS = 96             # thumb samples measured against all others at a time
 
 def _best_partners(points, normals, w_min, w_max, cos_cone):
     """Per sample: the partner whose line makes the smallest worse angle with both inward
-    normals, inside the cones and the widths (-1: none), and that angle's cosine."""
+    normals, inside the cones and the widths (-1: none)."""
     n = len(points)
-    partner, quality = np.full(n, -1), np.full(n, -np.inf)
+    partner = np.full(n, -1)
     for start in range(0, n, _ROWS):
         rows = slice(start, start + _ROWS)
         d = points[None] - points[rows, None]                                     # (R, N, 3)
@@ -34,15 +34,14 @@ def _best_partners(points, normals, w_min, w_max, cos_cone):
         ok = (worse >= cos_cone) & (width >= w_min - WIDTH_SLACK) & (width <= w_max + WIDTH_SLACK)
         worse = np.where(ok, worse, -np.inf)
         best = np.argmax(worse, axis=1)
-        partner[rows] = np.where(np.isfinite(worse.max(axis=1)), best, -1)
-        quality[rows] = worse.max(axis=1)
-    return partner, quality
+        partner[rows] = np.where(np.isfinite(worse[np.arange(len(best)), best]), best, -1)
+    return partner
 
 
 def opposition_pairs(surface, rng, w_min, w_max, cone_half_angle):
     """Up to PAIRS opposition pairs spread over the surface, central ones first; None if none."""
     points, normals = surface.sample(PAIR_SAMPLES, rng)
-    partner, _ = _best_partners(points, normals, w_min, w_max, math.cos(cone_half_angle))
+    partner = _best_partners(points, normals, w_min, w_max, math.cos(cone_half_angle))
     ok = partner >= 0
     if not ok.any():
         return None
