@@ -1,7 +1,7 @@
 """The messy-mesh corpus (issue 11): every precision grasp that fits each mesh, and a wrap.
 
     HOME=/tmp/corpushome .venv-bpy50/bin/python benchmarks/corpus.py [--json out/corpus.json]
-        [--families soup,gear] [--quick] [--limit N]
+        [--families soup,gear] [--cases gear-spur] [--quick] [--limit N]
     blender -b --factory-startup --python benchmarks/corpus.py -- --quick
 
 The meshes come from corpus_meshes.py (deterministic, 3-12 cm, one fresh scene each, the
@@ -225,6 +225,9 @@ def selected(args):
             sys.exit(f"unknown families {', '.join(sorted(unknown))}: "
                      f"use {', '.join(dict.fromkeys(c.family for c in chosen))}")
         chosen = [c for c in chosen if c.family in wanted]
+    if args.cases:
+        names = args.cases.split(",")
+        chosen = [c for c in chosen if any(name in c.name for name in names)]
     if args.quick:
         chosen = [c for k, c in enumerate(chosen) if k == 0 or c.family != chosen[k - 1].family]
     return chosen[:args.limit] if args.limit else chosen
@@ -234,6 +237,7 @@ def main(argv):
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--json", help="write every case as JSON here")
     p.add_argument("--families", help="comma-separated families (default: all)")
+    p.add_argument("--cases", help="comma-separated parts of case names (e.g. gear-spur,ring-mug)")
     p.add_argument("--quick", action="store_true", help="the first mesh of each family only")
     p.add_argument("--limit", type=int, help="at most this many meshes")
     args = p.parse_args(argv)
