@@ -156,6 +156,11 @@ def run_case(case):
         obj = case.build()
     solid = measure.Solid(*measure.evaluated_mesh(obj))
     records = [run_precision(hand, obj, solid, grasp) for grasp in PRECISION]
+    # The first plan that gets past the size check builds the mesh's surface; later plans and
+    # the wrap reuse it (blender/target.py keeps the last one).
+    planned = [r for r in records if r["status"] != "skipped"]
+    if planned:
+        planned[0]["first_on_mesh"] = True
     records.append(run_wrap(hand, obj, solid))
     for r in records:
         r.update(case=case.name, family=case.family)
@@ -207,6 +212,14 @@ def print_tables(records):
         total, valid = sum(x["cases"] for x in rows), sum(x["valid"] for x in rows)
         print(f"{'all':12s} {total:5d} {valid:5d} {100 * valid / max(total, 1):5.0f} "
               f"{statistics.median(times) if times else math.nan:10.0f} {percentile(times, 0.9):8.0f}")
+    plans = [r for r in records if r["kind"] == "precision" and r["status"] != "skipped"]
+    first = [r["ms"] for r in plans if r.get("first_on_mesh")]
+    later = [r["ms"] for r in plans if not r.get("first_on_mesh")]
+    for label, chosen in (("first plan on each mesh (builds its surface)", first),
+                          ("later plans on the same mesh", later)):
+        if chosen:
+            print(f"{label}: {len(chosen)} plans, median {statistics.median(chosen):.0f} ms, "
+                  f"p90 {percentile(chosen, 0.9):.0f} ms")
     print("\nFailures")
     for (family, kind), row in table.items():
         for r in row["failures"]:

@@ -8,6 +8,8 @@ analytic surface; anything else is a triangle mesh.
 """
 from __future__ import annotations
 
+import hashlib
+
 import bpy
 import numpy as np
 from mathutils import Vector
@@ -17,6 +19,24 @@ from ..solver import progress
 from ..solver.mesh_topology import principal_extents, used_vertices
 from ..solver.surface import Box, Cylinder, Sphere
 from .bvh import BVHSurface
+
+
+# The last mesh surface built, by the digest of its triangles in the hand's space: a second
+# Calculate, another grasp type or the Wrap on the same unchanged target reuses its search
+# tree and solid instead of rebuilding them. One entry, so a big mesh is not held twice.
+_LAST_SURFACE: dict = {}
+
+
+def _mesh_digest(verts, tris):
+    digest = hashlib.blake2b(digest_size=16)
+    digest.update(np.ascontiguousarray(verts).tobytes())
+    digest.update(np.ascontiguousarray(tris).tobytes())
+    return digest.digest()
+
+
+def forget_surfaces():
+    """Drop the cached surface (a new file is loaded, the add-on unregisters)."""
+    _LAST_SURFACE.clear()
 
 
 def _matrix(m):
@@ -125,7 +145,12 @@ def surface_steps(hand, target, depsgraph=None, with_mesh=False, check_size=None
     if check_size is not None:
         check_size(principal_extents(verts[used_vertices(tris, len(verts))]))
         yield 0.2, "measuring the mesh"
-    surface = yield from progress.scaled(BVHSurface.steps(verts, tris), 0.2, 1.0)
+    digest = _mesh_digest(verts, tris)
+    surface = _LAST_SURFACE.get(digest)
+    if surface is None:
+        _LAST_SURFACE.clear()
+        surface = yield from progress.scaled(BVHSurface.steps(verts, tris), 0.2, 1.0)
+        _LAST_SURFACE[digest] = surface
     if surface.area <= 0:
         raise HandshapeError(f"Target '{target.name}' has only faces of zero area: pick another mesh")
     if abs(surface.volume) < 1e-6 * surface.torque_scale ** 3 or surface.extents[-1] < 1e-5:

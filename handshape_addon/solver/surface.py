@@ -12,6 +12,8 @@ and knows
 """
 from __future__ import annotations
 
+import weakref
+
 import numpy as np
 
 _EPS = 1e-12
@@ -278,11 +280,17 @@ class Sphere(_Placed):
         return v * self.radius, v
 
 
+_PROXIES = weakref.WeakKeyDictionary()
+
+
 def proxy_for(surface: Surface):
-    """The fast search stand-in of a surface: itself when its queries are already cheap."""
+    """The fast search stand-in of a surface: itself when its queries are already cheap. A
+    mesh's proxy is built once and lives as long as its surface (it depends on nothing else)."""
     if surface.kind != "MESH":
         return surface
-    return GridProxy(surface)
+    if surface not in _PROXIES:
+        _PROXIES[surface] = GridProxy(surface)
+    return _PROXIES[surface]
 
 
 REGION_PROBES = 16           # nodes of a region off the shell that ask the solid

@@ -94,3 +94,28 @@ def test_torus_and_subdivided_mesh():
     cube = bpy.context.active_object
     cube.modifiers.new("Subdivision", "SUBSURF").levels = 2
     check_grasp(hand, cube, "TRIPOD")
+
+
+def test_a_changed_mesh_is_measured_anew_an_unchanged_one_reused():
+    """The target's surface is cached by its triangles' digest: a plan after an edit, a
+    modifier or a move must see the new geometry; one on the same mesh reuses the old."""
+    from handshape_addon.blender import target as targets
+    hand = api.add_hand()
+    bpy.ops.mesh.primitive_cube_add(size=0.045, location=(0.3, 0.05, 0.0))
+    cube = bpy.context.active_object
+    first = targets.surface_for(hand, cube)
+    assert targets.surface_for(hand, cube) is first
+    check_grasp(hand, cube, "PINCH")
+    for v in cube.data.vertices:
+        v.co.x *= 1.4  # wider along x: a grasp planned on the old box would float off it
+    cube.data.update()
+    widened = targets.surface_for(hand, cube)
+    assert widened is not first
+    assert widened.extents[0] > first.extents[0] * 1.3
+    check_grasp(hand, cube, "PINCH")
+    cube.modifiers.new("Subdivision", "SUBSURF").levels = 1
+    assert targets.surface_for(hand, cube) is not widened
+    check_grasp(hand, cube, "TRIPOD")
+    cube.location.x += 0.01
+    bpy.context.view_layer.update()
+    check_grasp(hand, cube, "PINCH")
