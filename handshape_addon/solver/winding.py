@@ -18,12 +18,17 @@ def dot(u, v):
     return np.einsum("ij,ij->i", u, v)
 
 
-def solid_angles(corners, points):
-    """Signed solid angles of triangles (n, 3, 3) seen from points (n, 3): Van Oosterom-Strackee."""
-    a, b, c = np.moveaxis(corners - points[:, None, :], 1, 0)
-    la, lb, lc = (np.sqrt(dot(v, v)) for v in (a, b, c))
-    det = dot(a, np.cross(b, c))
-    return 2 * np.arctan2(det, la * lb * lc + dot(a, b) * lc + dot(a, c) * lb + dot(b, c) * la)
+def solid_angles(relative):
+    """Signed solid angles of triangles (..., 3, 3) given relative to the viewpoint (corners minus
+    the point): Van Oosterom-Strackee. Component by component on contiguous rows: about twice as
+    fast as with cross and einsum, and this is where the solid's queries spend their time."""
+    rows = np.ascontiguousarray(np.moveaxis(relative.reshape(-1, 3, 3), 0, -1))
+    (ax, ay, az), (bx, by, bz), (cx, cy, cz) = rows
+    la, lb, lc = np.sqrt(ax * ax + ay * ay + az * az), np.sqrt(bx * bx + by * by + bz * bz), \
+        np.sqrt(cx * cx + cy * cy + cz * cz)
+    det = ax * (by * cz - bz * cy) + ay * (bz * cx - bx * cz) + az * (bx * cy - by * cx)
+    ab, ac, bc = ax * bx + ay * by + az * bz, ax * cx + ay * cy + az * cz, bx * cx + by * cy + bz * cz
+    return 2 * np.arctan2(det, la * lb * lc + ab * lc + ac * lb + bc * la)
 
 
 def median_order(points, depth):
@@ -141,7 +146,7 @@ class WindingTree:
                 owner, node = np.repeat(owner, 2), (2 * node[:, None] + np.array([1, 2])).ravel()
         leaf = node - self.first_leaf
         width = self.corners.shape[1]
-        angles = solid_angles(self.corners[leaf].reshape(-1, 3, 3), np.repeat(points[owner], width, axis=0))
+        angles = solid_angles(self.corners[leaf] - points[owner][:, None, None, :])
         total += np.bincount(np.repeat(owner, width), angles * self.leaf_weight[leaf].ravel(), len(points))
         return total / (4 * np.pi)
 
