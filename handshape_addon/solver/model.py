@@ -5,6 +5,8 @@ before use, and a bad value raises `ModelError` naming the file, the key and the
 """
 from __future__ import annotations
 
+import functools
+import hashlib
 import itertools
 import math
 import tomllib
@@ -296,10 +298,29 @@ def _read_mcp_inequalities(r):
 
 
 def load_model(path=None, hand_length=None, side="RIGHT") -> HandModel:
-    """Read and check a hand model file, scaled to `hand_length` metres, for one side."""
+    """Read and check a hand model file, scaled to `hand_length` metres, for one side. Every
+    plan asks for its hand's model: it is parsed and checked again only when the file's bytes
+    changed."""
     path = Path(path) if path else DEFAULT_RIG_FILE
     if side not in SIDES:
         raise ValueError(f"unknown side {side!r}: use one of {', '.join(SIDES)}")
+    try:
+        if path.stat().st_size > MAX_FILE_BYTES:
+            raise OSError
+        version = hashlib.blake2b(path.read_bytes(), digest_size=16).digest()
+    except OSError:
+        return _read_model(path, hand_length, side)  # _parse says why it cannot be read
+    return _cached_model(path, version, hand_length, side)
+
+
+@functools.lru_cache(maxsize=16)
+def _cached_model(path, version, hand_length, side) -> HandModel:
+    model = _read_model(path, hand_length, side)
+    model.limits.flags.writeable = False  # one instance serves every caller
+    return model
+
+
+def _read_model(path, hand_length, side) -> HandModel:
     r = _Reader(path, _parse(path))
     hl, reference = _read_hand_lengths(r, hand_length)
     radius_scale = 1e-3 * hl / reference

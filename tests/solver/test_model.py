@@ -301,3 +301,19 @@ def test_nothing_in_the_file_is_evaluated(tmp_path, monkeypatch):
                      ('fingers = ["index", "middle"]', f'fingers = ["{code}", "middle"]')):
         load_error(corrupt(tmp_path, old, new))
     assert not sentinel.exists()
+
+
+def test_a_model_is_read_once_and_again_when_its_file_changes(tmp_path):
+    path = write(tmp_path, DEFAULT_RIG_FILE.read_text())
+    first = load_model(path, hand_length=0.19)
+    assert load_model(path, hand_length=0.19) is first
+    assert load_model(path, hand_length=0.2) is not first
+    with pytest.raises(ValueError):
+        first.limits[0, 0] = 0.0  # shared by every caller: nobody may change it in place
+    index_mcp = DOF_INDEX["index_mcp"]
+    text = path.read_text()
+    assert "index_mcp = [-30.0, 90.0]" in text
+    path.write_text(text.replace("index_mcp = [-30.0, 90.0]", "index_mcp = [-30.0, 80.0]", 1))  # same size
+    edited = load_model(path, hand_length=0.19)
+    assert math.degrees(edited.limits[index_mcp, 1]) == pytest.approx(80)
+    assert math.degrees(first.limits[index_mcp, 1]) == pytest.approx(90)
