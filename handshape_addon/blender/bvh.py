@@ -166,6 +166,32 @@ class BVHSurface(Surface):
                                      on_face.reshape(-1))
         return np.where(inside.reshape(dist.shape), -dist, dist)
 
+    def exit_point(self, starts, directions, steps=64, bisections=12):
+        """Where rays from surface points `starts` going inward along `directions` leave the
+        object: the first face each meets (Blender's ray cast, exact, a query a ray), where the
+        side just past it is outside. Rays that do not enter give NaN; the rest (a ray through a
+        crack between the clipped pieces of a solid's boundary) march as on any surface."""
+        starts = np.asarray(starts, float)
+        d = np.asarray(directions, float)
+        d = d / np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-300)
+        flat_starts, flat_d = starts.reshape(-1, 3), d.reshape(-1, 3)
+        origins = flat_starts + 1e-4 * flat_d  # as the march's first step: off the start's own face
+        entered = self.sdf(origins) < 0
+        reach = 2.0 * self.torque_scale * (1 + 2.0 / steps)
+        cast = self.tree.ray_cast
+        out = np.full(flat_starts.shape, np.nan)
+        rows = np.flatnonzero(entered)
+        hits = [cast(o, r, reach)[0] for o, r in zip(origins[rows].tolist(), flat_d[rows].tolist())]
+        found = np.array([h is not None for h in hits], bool)
+        if found.any():
+            hit = np.array([h[:] for h in hits if h is not None], float)
+            leaves = self.sdf(hit + 1e-6 * self.torque_scale * flat_d[rows[found]]) >= 0
+            out[rows[found][leaves]] = hit[leaves]
+        unsure = np.flatnonzero(entered & np.isnan(out[:, 0]))
+        if len(unsure):
+            out[unsure] = Surface.exit_point(self, flat_starts[unsure], flat_d[unsure], steps, bisections)
+        return out.reshape(starts.shape)
+
     def inside(self, points):
         if self.grasped.solid is None:
             return self.sdf(points) < 0.0
