@@ -20,6 +20,7 @@ import numpy as np
 
 from .blender import keys, pose, preview, primitives, results, rig, target as targets, transaction
 from .blender.bvh import BVHOverlapQuery
+from .characters import character_message, use_character
 from .errors import HandshapeError, half_way_message, linked_collection_message, linked_message, object_mode_message
 from .solver import DOF_NAMES, SIDES, animation, load_model, precision, progress, rig_layout
 from .solver import wrap as wrap_solver
@@ -30,7 +31,7 @@ from .solver.precision import PlanOptions
 __all__ = ["HandshapeError", "PlanOptions", "add_hand", "add_object", "animate", "apply_candidate", "calculate",
            "calculate_steps", "check_hand", "check_local_hand", "clear_target", "get_joint_angles", "get_wrist",
            "model_for", "plan", "plan_steps", "render_preview", "reset_pose", "segments", "set_dip_coupling",
-           "set_joint_angles", "set_wrist", "wrap", "wrap_steps"]
+           "set_joint_angles", "set_wrist", "use_character", "wrap", "wrap_steps"]
 
 # The closing takes 70 % of a wrap's frame range and each of its 15 joints needs a frame of its own.
 WRAP_MIN_FRAMES = 22
@@ -94,6 +95,8 @@ def check_hand(hand) -> None:
     """Raise HandshapeError unless `hand` is a complete Handshape armature."""
     if hand is None:
         raise HandshapeError("No hand: add one with Add Hand or set Scene > Handshape > Hand")
+    if hand.type == "ARMATURE" and hand.handshape.character:
+        raise HandshapeError(character_message(hand))
     if hand.type != "ARMATURE" or not hand.handshape.is_hand:
         raise HandshapeError(f"'{hand.name}' is not a Handshape hand: add one with Add Hand")
     side = hand.handshape.side

@@ -10,7 +10,11 @@ SIDE_ITEMS = (("RIGHT", "Right", "A right hand (bone suffix .R)"),
 
 
 def _is_hand(_self, obj):
-    return obj.type == "ARMATURE" and obj.handshape.is_hand
+    return obj.type == "ARMATURE" and (obj.handshape.is_hand or bool(obj.handshape.character))
+
+
+def _is_character(_self, obj):
+    return obj.type == "ARMATURE" and not obj.handshape.is_hand
 
 
 def _is_mesh(_self, obj):
@@ -55,7 +59,11 @@ def hand_length_property(**kw):
 
 class HandshapeSceneSettings(bpy.types.PropertyGroup):
     hand: PointerProperty(type=bpy.types.Object, name="Hand", poll=_is_hand,
-                          description="The Handshape hand the grasp operators pose")
+                          description="The hand the grasp operators pose: a Handshape hand, or a character's "
+                                      "armature after Use Character Hand")
+    character: PointerProperty(type=bpy.types.Object, name="Character", poll=_is_character,
+                               description="The character armature Use Character Hand reads; empty: the active "
+                                           "object")
     target: PointerProperty(type=bpy.types.Object, name="Target", poll=_is_mesh,
                             description="The mesh object to grasp")
     hand_length: hand_length_property()
@@ -119,6 +127,9 @@ class HandshapeObjectSettings(bpy.types.PropertyGroup):
     is_hand: BoolProperty(name="Handshape Hand", default=False, options={"HIDDEN"})
     hand_length: FloatProperty(name="Hand Length", unit="LENGTH", options={"HIDDEN"})
     side: EnumProperty(name="Side", items=SIDE_ITEMS, options={"HIDDEN"})
+    character: StringProperty(name="Character Rig", options={"HIDDEN"},
+                              description="For a character's armature made the hand by Use Character Hand: the "
+                                          "naming convention its hand was recognised by")
     rig_file: StringProperty(name="Hand Model", subtype="FILE_PATH", options={"HIDDEN"},
                              description="The rigs/*.toml file this hand was built from")
     skin_of: StringProperty(name="Skin Of", options={"HIDDEN"},

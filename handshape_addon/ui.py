@@ -3,6 +3,7 @@ import math
 
 import bpy
 
+from . import characters
 from .api import WRAP_MIN_FRAMES
 from .blender import rig
 from .solver import DOF_NAMES
@@ -33,8 +34,16 @@ class HANDSHAPE_PT_hand(HandshapePanel, bpy.types.Panel):
         op.hand_length = settings.hand_length
         op.side = settings.side
         op.location = context.scene.cursor.location
+        box = layout.box()
+        box.prop(settings, "character", text="Armature")
+        op = box.operator("handshape.use_character", icon="ARMATURE_DATA")
+        op.armature = settings.character.name if settings.character else ""
+        op.side = settings.side
         layout.prop(settings, "hand")
         hand = settings.hand
+        if hand is not None and hand.handshape.character:
+            layout.label(text=f"{characters.LABELS.get(hand.handshape.character, '')}, "
+                              f"{hand.handshape.side.lower()} hand", icon="ARMATURE_DATA")
         if hand is not None and rig.DIP_PROPERTY in hand:
             layout.prop(hand, f'["{rig.DIP_PROPERTY}"]', text="DIP Coupling")
             layout.operator("handshape.reset_pose", icon="LOOP_BACK")

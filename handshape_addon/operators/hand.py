@@ -43,4 +43,22 @@ class HANDSHAPE_OT_reset_pose(ApiOperator, bpy.types.Operator):
         return f"Reset the pose of '{hand.name}'"
 
 
-classes = (HANDSHAPE_OT_add_hand, HANDSHAPE_OT_reset_pose)
+class HANDSHAPE_OT_use_character(ApiOperator, bpy.types.Operator):
+    """Make a character's armature the hand, its bones found by the names of a known rig"""
+
+    bl_idname = "handshape.use_character"
+    bl_label = "Use Character Hand"
+    bl_options = {"REGISTER", "UNDO"}
+
+    armature: StringProperty(name="Armature", default="",
+                             description="The character's armature object; empty: the active object")
+    side: EnumProperty(name="Side", items=SIDE_ITEMS, default="RIGHT")
+
+    poll = classmethod(object_mode_poll)
+
+    def act(self, context):
+        found = api.use_character(self.armature, self.side, context)
+        return f"Using '{context.scene.handshape.hand.name}': {found.report}"
+
+
+classes = (HANDSHAPE_OT_add_hand, HANDSHAPE_OT_reset_pose, HANDSHAPE_OT_use_character)

@@ -279,6 +279,22 @@ def linked_hand(s):
     assert s.settings.hand.library is not None and len(s.settings.hand.handshape.candidates)
 
 
+def plain_armature(s):
+    bpy.ops.object.armature_add()
+
+
+def linked_armature(s):
+    bpy.ops.object.armature_add()
+    obj = bpy.context.object
+    obj.name = "Rig"
+    path = s.tmp / "character.blend"
+    bpy.data.libraries.write(str(path), {obj})
+    data = obj.data
+    bpy.data.objects.remove(obj)
+    bpy.data.armatures.remove(data)
+    _link_back(path, ["Rig"])
+
+
 def rename_bone(s):
     s.hand.data.bones["index_distal.R"].name = "index_tip.R"
 
@@ -398,7 +414,8 @@ WRAP_SMALL = ("Cannot wrap 'Sphere': object too small to wrap: it is at most {si
               "around at least {min} cm (a fingertip's breadth): use a larger object or a smaller hand")
 LABELS = {"add_hand": "Add Hand", "reset_pose": "Reset Pose", "add_object": "Add Object",
           "use_selected": "Use Selected", "clear": "Clear", "calculate": "Calculate",
-          "show_candidate": "Show Candidate", "animate": "Animate", "wrap": "Wrap", "render_preview": "Render Preview"}
+          "show_candidate": "Show Candidate", "animate": "Animate", "wrap": "Wrap", "render_preview": "Render Preview",
+          "use_character": "Use Character Hand"}
 MODES = [("edit_mesh", edit_mesh_mode, "Edit Mode: press Tab"), ("edit_armature", edit_armature_mode,
                                                                   "Edit Mode: press Tab"),
          ("pose", pose_mode, "Pose Mode: press Ctrl+Tab")]
@@ -438,6 +455,26 @@ CASES = [
          "'Hand.R skin index_distal.R' is the skin of a hand: click the mesh to grasp first"),
     Case("use_selected/linked", "use_selected", active("linked"), "POLL",
          "'Prop' is linked from a library: make it local first (Object > Relations > Make Local)"),
+    # Use Character Hand: a local armature whose bones are named as one of the known rigs'
+    Case("use_character/mesh", "use_character", None, "ERROR",
+         "'Cube' is a mesh, not an armature: pick the character's armature (the object its mesh is parented to or "
+         "deformed by)", {"armature": "Cube"}),
+    Case("use_character/no such object", "use_character", None, "ERROR",
+         "Use Character Hand: there is no object 'Rig': pick the character's armature", {"armature": "Rig"}),
+    Case("use_character/nothing active", "use_character", active(None), "ERROR",
+         "Use Character Hand: no armature given and no active object: click the character's armature or pick it in "
+         "the Hand panel"),
+    Case("use_character/handshape hand", "use_character", None, "ERROR",
+         "'Hand.R' is a Handshape hand, not a character: pick it as Hand in the Hand panel", {"armature": HAND}),
+    Case("use_character/linked", "use_character", linked_armature, "ERROR",
+         "Armature 'Rig' is linked from a library: make it local first (Object > Relations > Make Local)",
+         {"armature": "Rig"}),
+    Case("use_character/no known hand", "use_character", plain_armature, "ERROR",
+         "Armature 'Armature': no left hand of a known rig: no finger bone is named as in Rigify generated rig, "
+         "Rigify metarig (f_index.01.L); Mixamo rig (mixamorig:LeftHandIndex1); Unreal Engine / MPFB game-engine "
+         "rig (index_01_l); MPFB / MakeHuman default rig (finger2-1.L); Auto-Rig Pro rig (c_index1.l); VRM 1.0 "
+         "humanoid, VRM 0.x / Unity humanoid (leftIndexProximal); VRoid / VRM rig (J_Bip_L_Index1); rename the "
+         "bones after one of these rigs", {"armature": "Armature", "side": "LEFT"}),
     # Clear
     Case("clear/no target", "clear", no_target, "POLL", "No target to clear"),
     # Reset Pose and Show Candidate

@@ -38,7 +38,7 @@ def test_every_operator_and_panel_is_declared_as_blender_expects():
     from handshape_addon.operators import grasp, preview
     operators = hand.classes + grasp.classes + preview.classes
     assert {op.bl_idname for op in operators} == {
-        "handshape.add_hand", "handshape.reset_pose", "handshape.add_object", "handshape.use_selected",
+        "handshape.add_hand", "handshape.reset_pose", "handshape.use_character", "handshape.add_object", "handshape.use_selected",
         "handshape.clear", "handshape.calculate", "handshape.show_candidate", "handshape.animate", "handshape.wrap",
         "handshape.render_preview"}
     for op in operators:
