@@ -15,6 +15,7 @@ from handshape_addon import api
 from handshape_addon.blender.character import rest_bones
 from handshape_addon.errors import HandshapeError
 from handshape_addon.solver.character import bone_matrix
+from handshape_addon.solver.character_model import measure
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "solver"))
 import character_armatures as ca  # noqa: E402
@@ -103,6 +104,30 @@ def test_rigify_generated_rig_both_hands(rigify, capfd):
     assert api.use_character(meta.name, "LEFT").convention == "RIGIFY_METARIG"
 
 
+def test_rigify_hand_model_agrees_with_rigify(rigify):
+    """Measured from the metarig, each digit flexes about the axis of its rest curl; Rigify
+    rolls the generated rig's DEF bones so that their X is exactly that axis."""
+    meta = metarig()
+    bpy.ops.pose.rigify_generate()  # the rig's bones where the metarig's are in its own space
+    rig = bpy.data.objects["rig"]
+    local = {o.name: np.array(o.matrix_world.to_3x3().normalized()).T for o in (meta, rig)}
+    for side in SIDES:
+        source, generated = measure(api.use_character(meta.name, side)), measure(api.use_character("rig", side))
+        for name, hand in ((meta.name, source), ("rig", generated)):
+            assert local[name] @ hand.wrist[:3, 1] @ (0, 0, -1) > 0.8  # the metarig's palms face down
+            thumb_side = local[name] @ hand.wrist[:3, 2] @ (0, -1, 0)  # its thumbs point forward, -Y
+            assert thumb_side > 0.9 if side == "RIGHT" else thumb_side < -0.9
+        assert generated.hand_length == pytest.approx(source.hand_length, abs=1e-5)
+        for segment, joint in source.joints.items():
+            built = generated.joints[segment]
+            assert built.length == pytest.approx(joint.length, abs=1e-5)
+            if segment.endswith("metacarpal") and not segment.startswith("thumb"):
+                continue  # a palm bone has no curl of its own
+            assert joint.flexion_from == built.flexion_from == "curl"
+            np.testing.assert_allclose(built.flexion_local, (1, 0, 0), atol=1e-4)
+            np.testing.assert_allclose(local[meta.name] @ joint.flexion, local["rig"] @ built.flexion, atol=1e-4)
+
+
 def test_rest_axes_are_blenders():
     """`bone_matrix` (head, tail, roll) gives the axes Blender gives the bone, and the armature
     is read in world space."""
@@ -145,6 +170,24 @@ def test_mixamo_armature_both_hands():
             np.testing.assert_allclose(found.rest[name].head, want[name].head, atol=1e-6)
             np.testing.assert_allclose(found.rest[name].tail, want[name].tail, atol=1e-6)
     assert bpy.context.scene.handshape.hand == obj
+
+
+def test_mixamo_hand_model_from_its_curl():
+    """Bones added with Blender's default roll: the fingers' axes come from their rest curl,
+    the palm from the knuckles."""
+    mixamo_armature(SIDES)
+    for side in SIDES:
+        hand = measure(api.use_character("Armature", side))
+        axes = ca.RIGHT_AXES if side == "RIGHT" else np.diag([-1.0, 1.0, 1.0]) @ ca.RIGHT_AXES
+        np.testing.assert_allclose(hand.wrist[:3, :3] @ np.diag([1, 1, 1]), np.column_stack(
+            [axes[:, 0], axes[:, 1], np.cross(axes[:, 0], axes[:, 1])]), atol=1e-5)
+        geometry = ca.hand_geometry()
+        for digit in ("index", "middle", "ring", "little"):
+            for i, segment in enumerate(("proximal", "middle", "distal"), 1):
+                joint = hand.joints[f"{digit}_{segment}"]
+                want = axes @ geometry[digit][i][2] * (1 if side == "RIGHT" else -1)
+                assert joint.flexion_from == "curl"
+                np.testing.assert_allclose(joint.flexion, want, atol=1e-5)
 
 
 def test_the_active_armature_is_the_default(capfd):

@@ -19,7 +19,8 @@ FINGERS = {
 }
 THUMB_CMC = (18.0, 10.0, 22.0)
 THUMB_LENGTHS = (46.0, 31.6, 23.4)
-THUMB_DIRECTIONS = ((0.72, 0.38, 0.58), (0.75, 0.45, 0.48), (0.70, 0.55, 0.45))
+THUMB_DIRECTION = (0.72, 0.38, 0.58)  # its metacarpal: distal, palmar and toward the thumb side
+THUMB_CURL = (14.0, 12.0)               # deg at its MCP and IP, across the palm
 WRIST = np.array([-0.72, 0.02, 1.42])
 RIGHT_AXES = np.array([[-1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, -1.0, 0.0]]).T  # hand x, y, z in world
 
@@ -34,11 +35,13 @@ def _ry(deg):
     return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
 
 
-def hand_geometry():
+def hand_geometry(straight=False):
     """{digit: [(head, tail, flexion axis)] metacarpal first} and the hand bone, in the hand
-    frame (m). The flexion axis turns a bone toward the palm (right-hand rule)."""
+    frame (m); `straight`: no rest curl. The flexion axis turns a bone toward the palm
+    (right-hand rule)."""
     out = {}
     for digit, (base, splay, lengths, curl) in FINGERS.items():
+        curl = (0.0, 0.0, 0.0) if straight else curl
         turn = _ry(-splay)  # a turn about y takes x toward -z: minus, so + splays toward the thumb
         head = np.array(base) / 1000.0
         chain, flex = [], 0.0
@@ -50,11 +53,13 @@ def hand_geometry():
             head = head + d * length / 1000.0
         out[digit] = chain
     head, chain = np.array(THUMB_CMC) / 1000.0, []
-    for d, length in zip(THUMB_DIRECTIONS, THUMB_LENGTHS):
-        d = np.array(d) / np.linalg.norm(d)
-        palmar_ulnar = np.array([0.0, 1.0, -1.0])
-        axis = np.cross(d, palmar_ulnar)
-        chain.append((head, head + d * length / 1000.0, axis / np.linalg.norm(axis)))
+    d = np.array(THUMB_DIRECTION) / np.linalg.norm(THUMB_DIRECTION)
+    axis = np.cross(d, np.array([0.0, 1.0, -1.0]))  # turns the thumb toward the palm's middle
+    axis /= np.linalg.norm(axis)
+    for i, length in enumerate(THUMB_LENGTHS):
+        bend = 0.0 if straight or i == 0 else np.radians(THUMB_CURL[i - 1])
+        d = d * np.cos(bend) + np.cross(axis, d) * np.sin(bend)
+        chain.append((head, head + d * length / 1000.0, axis))
         head = head + d * length / 1000.0
     out["thumb"] = chain
     out["hand"] = (np.zeros(3), np.array([0.07, 0.0, 0.0]), np.array([0.0, 0.0, 1.0]))
@@ -68,9 +73,12 @@ def to_world(side, point):
 
 def rest_bone(name, parent, side, head, tail, x_reference, roll_degrees=0.0):
     """A RestBone from hand-frame points; its X axis is `x_reference` made square to the bone,
-    then turned by `roll_degrees` about it (as a rig's author rolls the bone)."""
+    then turned by `roll_degrees` about it (as a rig's author rolls the bone). The left hand's
+    bones are the right's mirrored as Blender mirrors them (Symmetrize, X-Mirror): head, tail
+    and Z mirrored, X the other way round, so the same turn about X bends both the same way."""
     h, t = to_world(side, head), to_world(side, tail)
     ref = to_world(side, x_reference) - to_world(side, np.zeros(3))
+    ref = ref if side == "RIGHT" else -ref
     y = (t - h) / np.linalg.norm(t - h)
     x = ref - y * (ref @ y)
     x /= np.linalg.norm(x)
@@ -86,11 +94,12 @@ def side_words(side):
 
 
 def armature(table, side, digits=("thumb", "index", "middle", "ring", "little"), metacarpals=True, rolls=None,
-             extra=()):
+             extra=(), straight=False):
     """RestBones named by `table` ({"hand": name, digit: (metacarpal or None, bones...)}, names
-    with {R}, {r}, {Right} or {right} for the side), each chain parented to the one before."""
+    with {R}, {r}, {Right} or {right} for the side), each chain parented to the one before;
+    `rolls` turns a digit's bones about themselves ({digit: degrees}) away from X = flexion."""
     words = side_words(side)
-    geometry = hand_geometry()
+    geometry = hand_geometry(straight)
     hand_name = table["hand"].format(**words)
     head, tail, axis = geometry["hand"]
     bones = [rest_bone(hand_name, None, side, head, tail, axis)]
