@@ -48,10 +48,6 @@ class RestBone:
         head, tail = np.asarray(head, dtype=float), np.asarray(tail, dtype=float)
         return cls(name, parent, head, tail, bone_matrix(head, tail, roll))
 
-    @property
-    def length(self):
-        return float(np.linalg.norm(self.tail - self.head))
-
 
 def bone_matrix(head, tail, roll):
     """A bone's rest axes from head, tail and roll (radians), as Blender computes them

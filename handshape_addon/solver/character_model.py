@@ -60,9 +60,6 @@ class CharacterMeasurement:
         """A world point in H coordinates."""
         return self.wrist[:3, :3].T @ (np.asarray(point, dtype=float) - self.wrist[:3, 3])
 
-    def vector_to_hand(self, vector):
-        return self.wrist[:3, :3].T @ np.asarray(vector, dtype=float)
-
 
 def _unit(v):
     n = np.linalg.norm(v)
@@ -102,8 +99,8 @@ def _segments(hand: CharacterHand, chain):
         bone = hand.rest[hand.measured[segment]]
         end = hand.rest[hand.measured[chain[i + 1]]].head if i + 1 < len(chain) else bone.tail
         if np.linalg.norm(end - bone.head) < 1e-9:
-            raise CharacterError(f"{bone.name} has no length to the next joint: its head is where "
-                                 f"{hand.measured[chain[i + 1]]} starts")
+            raise CharacterError(f"{bone.name} has no length: its head is where the next joint of the "
+                                 f"{segment.split('_')[0]} is; move one of them")
         out.append((bone.head, float(np.linalg.norm(end - bone.head)), _unit(end - bone.head)))
     return out
 

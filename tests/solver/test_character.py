@@ -225,7 +225,7 @@ def test_rest_bones_carry_the_geometry_of_every_named_bone():
     named = {hand.hand, hand.hand_control, hand.ik_control, *hand.measured.values(), *hand.controls.values()}
     assert set(hand.rest) == named
     bone = hand.rest["index2.r"]
-    assert np.allclose(bone.matrix[:, 1], (bone.tail - bone.head) / bone.length)
+    assert np.allclose(bone.matrix[:, 1], (bone.tail - bone.head) / np.linalg.norm(bone.tail - bone.head))
 
 
 @pytest.mark.parametrize("direction", [(0, 1, 0), (0, -1, 0), (1, 0, 0), (0.3, -0.2, 0.9), (1e-5, -1, 0)])
