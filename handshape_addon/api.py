@@ -20,7 +20,7 @@ import numpy as np
 
 from .blender import keys, pose, preview, primitives, results, rig, target as targets, transaction
 from .blender.bvh import BVHOverlapQuery
-from .characters import character_message, use_character
+from .characters import character_message, character_model, use_character
 from .errors import HandshapeError, half_way_message, linked_collection_message, linked_message, object_mode_message
 from .solver import DOF_NAMES, SIDES, animation, load_model, precision, progress, rig_layout
 from .solver import wrap as wrap_solver
@@ -29,9 +29,9 @@ from .solver.model import HandModel
 from .solver.precision import PlanOptions
 
 __all__ = ["HandshapeError", "PlanOptions", "add_hand", "add_object", "animate", "apply_candidate", "calculate",
-           "calculate_steps", "check_hand", "check_local_hand", "clear_target", "get_joint_angles", "get_wrist",
-           "model_for", "plan", "plan_steps", "render_preview", "reset_pose", "segments", "set_dip_coupling",
-           "set_joint_angles", "set_wrist", "use_character", "wrap", "wrap_steps"]
+           "calculate_steps", "character_model", "check_hand", "check_local_hand", "clear_target",
+           "get_joint_angles", "get_wrist", "model_for", "plan", "plan_steps", "render_preview", "reset_pose",
+           "segments", "set_dip_coupling", "set_joint_angles", "set_wrist", "use_character", "wrap", "wrap_steps"]
 
 # The closing takes 70 % of a wrap's frame range and each of its 15 joints needs a frame of its own.
 WRAP_MIN_FRAMES = 22

@@ -10,11 +10,13 @@ from __future__ import annotations
 
 import bpy
 
-from .blender.character import rest_bones
+from .blender.character import rest_bones, skin_samples
 from .errors import HandshapeError, kind_phrase, linked_message, object_mode_message
 from .solver import SIDES
 from .solver.character import CharacterError, CharacterHand, recognise
+from .solver.character_model import measure
 from .solver.character_names import CONVENTIONS
+from .solver.character_skin import skin_radii
 
 LABELS = {c.key: c.label for c in CONVENTIONS}
 
@@ -43,25 +45,44 @@ def _armature(context, armature_name):
     return obj
 
 
-def use_character(armature_name="", side="RIGHT", context=None) -> CharacterHand:
-    """Recognise the `side` hand of an armature (the active object when no name is given) by
-    its bone names and make the armature the scene's hand; returns what was found."""
-    context = context if context is not None else bpy.context
+def _recognised(context, armature_name, side, what):
+    """(armature, CharacterHand), or the refusal of `what` ("Use Character Hand")."""
     if context.scene is None:
-        raise HandshapeError("Use Character Hand needs a scene: open or create one first")
+        raise HandshapeError(f"{what} needs a scene: open or create one first")
     if context.mode != "OBJECT":
-        raise HandshapeError(object_mode_message(context.mode, "Use Character Hand"))
+        raise HandshapeError(object_mode_message(context.mode, what))
     if side not in SIDES:
         raise HandshapeError(f"Unknown side {side!r}: use RIGHT or LEFT")
     obj = _armature(context, armature_name)
     try:
-        found = recognise(rest_bones(obj), side)
+        return obj, recognise(rest_bones(obj), side)
     except CharacterError as exc:
         raise HandshapeError(f"Armature '{obj.name}': {exc}") from None
+
+
+def use_character(armature_name="", side="RIGHT", context=None) -> CharacterHand:
+    """Recognise the `side` hand of an armature (the active object when no name is given) by
+    its bone names and make the armature the scene's hand; returns what was found."""
+    context = context if context is not None else bpy.context
+    obj, found = _recognised(context, armature_name, side, "Use Character Hand")
     obj.handshape.character = found.convention
     obj.handshape.side = side
     context.scene.handshape.hand = obj
     return found
+
+
+def character_model(armature_name="", side="RIGHT", context=None):
+    """(CharacterMeasurement, {segment: skin radius}, {segment: "mesh" or "lengths"}) of the
+    `side` hand of a character's armature, its radii fitted to the meshes it deforms. Reads
+    only: the scene is not changed."""
+    context = context if context is not None else bpy.context
+    obj, found = _recognised(context, armature_name, side, "Measuring a character's hand")
+    try:
+        measurement = measure(found)
+    except CharacterError as exc:
+        raise HandshapeError(f"Armature '{obj.name}': {exc}") from None
+    points, weights = skin_samples(obj, {j.bone for j in measurement.joints.values()}, context.scene)
+    return (measurement, *skin_radii(measurement, points, weights))
 
 
 def character_message(hand):

@@ -34,3 +34,39 @@ def rest_bones(armature) -> list:
         bones.append(RestBone(bone.name, bone.parent.name if bone.parent else None, head, tail,
                               _axes(local[:3, :3], head, tail)))
     return bones
+
+
+def deformed_meshes(armature, scene):
+    """The scene's mesh objects that `armature` deforms through an Armature modifier."""
+    return [o for o in scene.objects if o.type == "MESH" and any(
+        m.type == "ARMATURE" and m.object == armature and m.show_viewport for m in o.modifiers)]
+
+
+def _vertex_weights(obj, bones):
+    """{bone: (n,) weights} of an object's vertex groups named as `bones`."""
+    groups = {g.index: g.name for g in obj.vertex_groups if g.name in bones}
+    weights = {name: np.zeros(len(obj.data.vertices)) for name in groups.values()}
+    if groups:
+        for vertex in obj.data.vertices:
+            for g in vertex.groups:
+                if g.group in groups:
+                    weights[groups[g.group]][vertex.index] = g.weight
+    return weights
+
+
+def skin_samples(armature, bones, scene):
+    """(points (n, 3), {bone: weights (n,)}) of the vertices of the meshes `armature` deforms,
+    for the vertex groups of `bones`, in world space as bound (the meshes' own vertices, before
+    their modifiers: the skin in the armature's rest pose). (None, {}) when it deforms none."""
+    parts = []
+    for obj in deformed_meshes(armature, scene):
+        n = len(obj.data.vertices)
+        co = np.empty(3 * n)
+        obj.data.vertices.foreach_get("co", co)
+        world = _array(obj.matrix_world)
+        parts.append((co.reshape(n, 3) @ world[:3, :3].T + world[:3, 3], _vertex_weights(obj, bones)))
+    if not parts:
+        return None, {}
+    names = set().union(*(weights for _, weights in parts))
+    return np.vstack([p for p, _ in parts]), {
+        b: np.concatenate([weights.get(b, np.zeros(len(p))) for p, weights in parts]) for b in names}

@@ -128,6 +128,51 @@ def test_rigify_hand_model_agrees_with_rigify(rigify):
             np.testing.assert_allclose(local[meta.name] @ joint.flexion, local["rig"] @ built.flexion, atol=1e-4)
 
 
+def tube_mesh(name, segments, radius, rings=8, around=12):
+    """One mesh object of open tubes of `radius` around world segments (head, tail)."""
+    verts, faces = [], []
+    for head, tail in segments:
+        axis = (tail - head) / np.linalg.norm(tail - head)
+        u = np.cross(axis, (0.0, 0.0, 1.0) if abs(axis[2]) < 0.9 else (1.0, 0.0, 0.0))
+        u /= np.linalg.norm(u)
+        v = np.cross(axis, u)
+        base = len(verts)
+        for i in range(rings):
+            for j in range(around):
+                a = 2 * math.pi * j / around
+                verts.append(head + (tail - head) * i / (rings - 1) + radius * (math.cos(a) * u + math.sin(a) * v))
+        faces += [(base + i * around + j, base + i * around + (j + 1) % around,
+                   base + (i + 1) * around + (j + 1) % around, base + (i + 1) * around + j)
+                  for i in range(rings - 1) for j in range(around)]
+    mesh = bpy.data.meshes.new(name)
+    mesh.from_pydata([tuple(p) for p in verts], [], faces)
+    obj = bpy.data.objects.new(name, mesh)
+    bpy.context.collection.objects.link(obj)
+    return obj
+
+
+def test_skin_radii_fitted_to_a_mesh_with_automatic_weights(rigify):
+    metarig()
+    bpy.ops.pose.rigify_generate()
+    rig = bpy.data.objects["rig"]
+    found = api.use_character("rig", "RIGHT")
+    phalanges = [s for s in found.measured if not s.endswith("metacarpal") or s.startswith("thumb")]
+    skin = tube_mesh("Skin", [(found.rest[found.measured[s]].head, found.rest[found.measured[s]].tail)
+                              for s in phalanges], 0.008)
+    for obj in bpy.context.view_layer.objects:
+        obj.select_set(obj in (skin, rig))
+    bpy.context.view_layer.objects.active = rig
+    assert bpy.ops.object.parent_set(type="ARMATURE_AUTO") == {"FINISHED"}
+    before = full_state()
+    measurement, radii, fitted = api.character_model("rig", "RIGHT")
+    assert not state_diff(before, full_state())
+    for segment in phalanges:
+        assert fitted[segment] == "mesh" and radii[segment] == pytest.approx(0.008, abs=1e-4), segment
+    left_hand, left, fitted_left = api.character_model("rig", "LEFT")  # the left hand has no skin here
+    assert set(fitted_left.values()) == {"lengths"}
+    assert left["index_distal"] == pytest.approx(0.0075 * left_hand.hand_length / 0.19)  # the model's 7.5 mm
+
+
 def test_rest_axes_are_blenders():
     """`bone_matrix` (head, tail, roll) gives the axes Blender gives the bone, and the armature
     is read in world space."""
