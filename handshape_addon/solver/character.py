@@ -194,7 +194,9 @@ def recognise(bones, side) -> CharacterHand:
             raise CharacterError(f"no {word} hand: the hand bones are those of a {other.lower()} hand "
                                  f"({other_convention.label}: {', '.join(shown)} ...): pick the {other.lower()} "
                                  f"side")
-        raise CharacterError(f"no {word} hand of a known rig: no finger bone is named as in {_examples(side)}; "
+        hand = found["hand"][0]
+        fingers = f"{hand.name} has no finger bones named" if hand else "no finger bone is named"
+        raise CharacterError(f"no {word} hand of a known rig: {fingers} as in {_examples(side)}; "
                              "rename the bones after one of these rigs")
     problems = _problems(convention, found, side)
     if problems:

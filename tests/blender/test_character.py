@@ -285,6 +285,12 @@ def plain_armature(tmp_path):
     return {}
 
 
+def basic_human(tmp_path):
+    """Rigify's Basic Human metarig: hands without fingers."""
+    bpy.ops.object.armature_basic_human_metarig_add()
+    return {"armature_name": "metarig", "side": "LEFT"}
+
+
 def handshape_hand(tmp_path):
     api.add_hand()
     return {"armature_name": "Hand.R"}
@@ -299,6 +305,8 @@ REFUSALS = [
     ("linked", linked_metarig, r"^Armature 'metarig' is linked from a library: make it local first"),
     ("no known hand", plain_armature, r"^Armature 'Armature': no right hand of a known rig: no finger bone is named "
                                       r"as in Rigify generated rig, Rigify metarig \(f_index\.01\.R\); Mixamo rig"),
+    ("no fingers", basic_human, r"^Armature 'metarig': no left hand of a known rig: hand\.L has no finger bones "
+                                r"named as in Rigify generated rig, Rigify metarig \(f_index\.01\.L\); "),
     ("renamed bone", renamed_bone, r"^Armature 'metarig': Rigify metarig, right hand: the index finger has no "
                                    r"f_index\.02\.R \(renamed or deleted\?\)$"),
     ("wrong side", lambda tmp: {"armature_name": mixamo_armature().name, "side": "LEFT"},

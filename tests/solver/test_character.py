@@ -215,6 +215,14 @@ def test_an_armature_without_a_known_hand():
         recognise(bones, "RIGHT")
 
 
+def test_a_hand_bone_without_fingers():
+    bones = [RestBone.from_roll(n, p, (0, 0, i), (0, 0, i + 1), 0.0) for i, (n, p) in
+             enumerate([("forearm.R", None), ("hand.R", "forearm.R"), ("hand.L", None)])]
+    with pytest.raises(CharacterError, match=r"^no right hand of a known rig: hand\.R has no finger bones named as "
+                                             r"in Rigify generated rig, Rigify metarig \(f_index\.01\.R\);"):
+        recognise(bones, "RIGHT")
+
+
 def test_unknown_side():
     with pytest.raises(CharacterError, match="Unknown side 'MIDDLE'"):
         recognise(ca.armature(ca.MIXAMO, "RIGHT"), "MIDDLE")
