@@ -42,6 +42,10 @@ def _armature(context, armature_name):
                              "panel")
     if min(abs(v) for v in obj.matrix_world.to_scale()) < 1e-9:
         raise HandshapeError(f"Armature '{obj.name}' is scaled to zero: give it a scale (Alt+S clears it)")
+    if obj.matrix_world.to_3x3().determinant() < 0:
+        # A mirroring scale turns a right hand's bones into a left hand's shape under right-hand names.
+        raise HandshapeError(f"Armature '{obj.name}' is mirrored (a negative scale): clear the scale (Alt+S) or "
+                             "apply it (Ctrl+A > Scale) first")
     return obj
 
 

@@ -291,6 +291,12 @@ def basic_human(tmp_path):
     return {"armature_name": "metarig", "side": "LEFT"}
 
 
+def mirrored(tmp_path):
+    obj = mixamo_armature()
+    obj.scale = (-0.01, 0.01, 0.01)
+    return {"armature_name": obj.name}
+
+
 def handshape_hand(tmp_path):
     api.add_hand()
     return {"armature_name": "Hand.R"}
@@ -312,6 +318,7 @@ REFUSALS = [
     ("wrong side", lambda tmp: {"armature_name": mixamo_armature().name, "side": "LEFT"},
      r"^Armature 'Armature': no left hand: the hand bones are those of a right hand \(Mixamo rig: "
      r"mixamorig:RightHand, .*\): pick the right side$"),
+    ("mirrored", mirrored, r"^Armature 'Armature' is mirrored \(a negative scale\): clear the scale"),
     ("handshape hand", handshape_hand, r"^'Hand\.R' is a Handshape hand, not a character"),
     ("unknown side", lambda tmp: {"armature_name": "Cube", "side": "UP"}, r"^Unknown side 'UP': use RIGHT or LEFT"),
 ]
