@@ -21,17 +21,16 @@ from .solver.character_skin import skin_radii
 LABELS = {c.key: c.label for c in CONVENTIONS}
 
 
-def _armature(context, armature_name):
+def _armature(context, armature_name, what):
     if not armature_name:
         obj = context.view_layer.objects.active if context.view_layer else None
         if obj is None:
-            raise HandshapeError("Use Character Hand: no armature given and no active object: click the "
-                                 "character's armature or pick it in the Hand panel")
+            raise HandshapeError(f"{what}: no armature given and no active object: click the character's armature "
+                                 "or pick it in the Hand panel")
     else:
         obj = bpy.data.objects.get(armature_name)
         if obj is None:
-            raise HandshapeError(f"Use Character Hand: there is no object '{armature_name}': pick the character's "
-                                 "armature")
+            raise HandshapeError(f"{what}: there is no object '{armature_name}': pick the character's armature")
     if obj.type != "ARMATURE":
         raise HandshapeError(f"'{obj.name}' is {kind_phrase(obj.type)}, not an armature: pick the character's "
                              "armature (the object its mesh is parented to or deformed by)")
@@ -57,7 +56,7 @@ def _recognised(context, armature_name, side, what):
         raise HandshapeError(object_mode_message(context.mode, what))
     if side not in SIDES:
         raise HandshapeError(f"Unknown side {side!r}: use RIGHT or LEFT")
-    obj = _armature(context, armature_name)
+    obj = _armature(context, armature_name, what)
     try:
         return obj, recognise(rest_bones(obj), side)
     except CharacterError as exc:
