@@ -22,7 +22,9 @@ from .progress import run, scaled
 from .tolerances import WRAP_CONTACT_TOL, WRAP_OVERLAP_TOL, WRAP_PENETRATION_TOL
 
 SAMPLES = 7
+AXIS_PROJECTIONS = 3  # steps from a sample toward the axis's closest point to the surface
 STOP_BISECTIONS = 8   # 2 degrees / 256: hundredths of a millimetre at the fingertip
+CONFIRM_STEP = math.radians(0.1)   # the first back-off of a stop the overlap test rejects
 # Closing order (SPEC 4): index, middle, ring, little, then the thumb; in each digit from
 # the palm outward. The thumb first rolls in front of the palm (thumb_tr) so that its
 # flexions close it against the object and not alongside the fingers.
@@ -55,15 +57,38 @@ def moved_segments(dof):
 
 
 class SurfaceQuery:
-    """Skin gaps of capsules against a solver surface (sdf sampled along each axis)."""
+    """Skin gaps of capsules against a solver surface: the sdf sampled along each axis, and
+    near the surface the closest point of the axis found between the samples."""
 
     def __init__(self, surface):
         self.surface = surface
 
     def gaps(self, heads, tails, radii):
+        heads, tails, radii = (np.asarray(a, float) for a in (heads, tails, radii))
         t = np.linspace(0, 1, SAMPLES)
-        pts = axis_points(heads, tails, t)
-        return self.surface.sdf(pts).min(axis=-1) - radii
+        dist = self.surface.sdf(axis_points(heads, tails, t))
+        # The distance changes along the axis by at most the distance moved, so between two
+        # samples it can dip by up to half their spacing below them: at a rim, an edge or a
+        # tooth's tip the bare samples would let the skin sink that far in.
+        half_spacing = np.linalg.norm(tails - heads, axis=-1) / (2 * (SAMPLES - 1))
+        near = (dist > 0) & (dist - radii[..., None] < half_spacing[..., None])
+        if near.any():
+            capsule, sample = np.nonzero(near)
+            refined = self._axis_closest(heads[capsule], tails[capsule], t[sample], 1 / (SAMPLES - 1))
+            np.minimum.at(dist, (capsule, sample), refined)
+        return dist.min(axis=-1) - radii
+
+    def _axis_closest(self, heads, tails, t, reach):
+        """The sdf where each axis comes closest to the surface within `reach` (a fraction
+        of the axis) of the fraction `t`: alternating projections between the axis and the
+        surface (exact in one step at a corner, fast at an edge across the axis)."""
+        axis = tails - heads
+        lo, hi = np.clip(t - reach, 0, 1), np.clip(t + reach, 0, 1)
+        length2 = np.maximum(np.einsum("ij,ij->i", axis, axis), 1e-18)
+        for _ in range(AXIS_PROJECTIONS):
+            closest, _ = self.surface.closest(heads + axis * t[:, None])
+            t = np.clip(np.einsum("ij,ij->i", closest - heads, axis) / length2, lo, hi)
+        return self.surface.sdf(heads + axis * t[:, None])
 
 
 @dataclass
@@ -294,16 +319,24 @@ def _roll_clear(model, query, wrist, q, target):
     return not any(sweep.blocked(a) for a in np.linspace(q[sweep.i], target, TURN_CHECKS)[1:])
 
 
-def _confirmed(query, capsules_at, angle, start, tries=20):
-    """Back off a stop until the query's own overlap test (if it has one) agrees it is clear."""
+def _confirmed(query, capsules_at, angle, start):
+    """Back off a stop until the query's own overlap test (if it has one) agrees it is clear:
+    in doubling steps from the stop, then by bisection to the clear angle nearest it."""
     overlapping = getattr(query, "overlapping", None)
-    if overlapping is None:
+    if overlapping is None or not overlapping(*capsules_at(angle)):
         return angle
-    for _ in range(tries):
-        if not overlapping(*capsules_at(angle)):
-            return angle
-        angle = max(start, angle - math.radians(0.1))
-    return start
+    hi, back = angle, CONFIRM_STEP
+    lo = max(start, angle - back)
+    while lo > start and overlapping(*capsules_at(lo)):
+        hi, back = lo, 2 * back
+        lo = max(start, angle - back)
+    for _ in range(STOP_BISECTIONS):
+        mid = (lo + hi) / 2
+        if overlapping(*capsules_at(mid)):
+            hi = mid
+        else:
+            lo = mid
+    return lo
 
 
 def wrap(model: HandModel, surface, query=None, direction=None, step_degrees=2.0, start_point=np.zeros(3)) -> WrapResult:

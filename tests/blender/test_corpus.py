@@ -42,9 +42,7 @@ GRASPED = {
     "reimport": ("reimport/stl-flipped-box-all-0", "PINCH"),
 }
 PRECISION_FAILS_TODAY = {}
-WRAP_FAILS_TODAY = {
-    "gear": "the middle finger can reach a tooth's flank but its closing stops on the tooth's tip",
-}
+WRAP_FAILS_TODAY = {}
 if bpy.app.version < (5, 0, 0):  # their Decimate makes another noisy sphere than 5.0's
     WRAP_FAILS_TODAY["noisy"] = "the little finger, past the end of the object, can reach its end but does not close on it"
 _plans = {}

@@ -1,11 +1,16 @@
-"""The wrap's solver on analytic surfaces: the approach stops at the first touch, however thin
-the object is along the way, and the closing keeps every bone out of it."""
+"""The wrap's solver on analytic surfaces and meshes: the approach stops at the first touch,
+however thin the object is along the way, and the closing keeps every bone out of it, on
+edges and teeth too."""
+import math
+
 import numpy as np
 import pytest
 
 from handshape_addon.solver import DOF_INDEX, load_model
+from handshape_addon.solver.mesh_surface import MeshSurface
 from handshape_addon.solver.progress import run
 from handshape_addon.solver.surface import Box, Cylinder, Sphere
+from handshape_addon.solver.tolerances import WRAP_CONTACT_TOL as CONTACT_TOL
 from handshape_addon.solver.tolerances import WRAP_PENETRATION_TOL as PENETRATION_TOL
 from handshape_addon.solver.wrap import (THUMB_JOINTS, JointSweep, SurfaceQuery, advance_until_contact, close_joint,
                                          placed_capsules, preshape, wrap, wrap_steps)
@@ -86,3 +91,80 @@ def test_a_thumb_whose_closing_misses_rolls_its_base_to_meet_the_object():
         unrolled[DOF_INDEX[dof]] = angle
         reasons.append(why)
     assert "object" not in reasons
+
+
+def test_the_skin_gap_at_an_edge_between_two_samples_is_the_exact_one():
+    """A bone across a box's edge, nearest to it between two of its axis samples: the samples
+    alone read the gap up to half their spacing too far (the bone would sink that deep)."""
+    box = Box([0.0, 0.0, 0.0], np.eye(3), [0.04, 0.04, 0.04])
+    edge = np.array([0.02, 0.02, 0.0])
+    across = np.array([1.0, -1.0, 0.0]) / math.sqrt(2)    # along the edge's bisector plane...
+    up = np.array([1.0, 1.0, 0.0]) / math.sqrt(2)         # ...at 9 mm above the edge
+    centre = edge + 0.009 * up
+    length, radius = 0.045, 0.008
+    t_nearest = 0.5 + 1 / 12                               # halfway between two of 7 samples
+    heads = (centre - t_nearest * length * across)[None]
+    tails = heads + length * across
+    gap = SurfaceQuery(box).gaps(heads, tails, np.array([radius]))[0]
+    assert gap == pytest.approx(0.009 - radius, abs=1e-6)
+
+
+def gear_mesh(teeth, root, tip, height, centre):
+    """A spur gear: its outline steps between root and tip radius half a pitch each, extruded
+    along z; triangles wound outward, the caps fanned from the axis."""
+    n = teeth * 8
+    angle = np.linspace(0, 2 * math.pi, n, endpoint=False)
+    phase = np.arange(n) % 8 / 8
+    r = np.where((phase >= 0.25) & (phase < 0.75), tip, root)
+    ring = np.column_stack([r * np.cos(angle), r * np.sin(angle)])
+    vertices = np.vstack([np.column_stack([ring, np.full(n, z)]) for z in (-height / 2, height / 2)]
+                         + [[0, 0, -height / 2], [0, 0, height / 2]]) + centre
+    k, nxt = np.arange(n), (np.arange(n) + 1) % n
+    sides = np.vstack([np.column_stack([k, nxt, nxt + n]), np.column_stack([k, nxt + n, k + n])])
+    caps = np.vstack([np.column_stack([np.full(n, 2 * n), nxt, k]), np.column_stack([np.full(n, 2 * n + 1), k + n, nxt + n])])
+    return vertices, np.vstack([sides, caps])
+
+
+@pytest.mark.parametrize("teeth, size", [(12, 0.06), (20, 0.09), (8, 0.05)])
+def test_the_fingers_close_onto_a_gear_and_none_sinks_into_its_teeth(teeth, size):
+    """The fingers over the gear land on the teeth's corners: each stops touching them, none
+    inside them."""
+    model = load_model()
+    gear = MeshSurface(*gear_mesh(teeth, 0.42 * size, 0.5 * size, 0.18 * size, [0.3, 0.05, 0.0]))
+    result = wrap(model, gear)
+    heads, tails, radii = placed_capsules(model, result.angles, result.wrist)
+    assert sampled_gap(gear, heads, tails, radii) >= -PENETRATION_TOL
+    for finger in ("index", "middle", "ring"):
+        assert any(c.startswith(finger) and not c.endswith("metacarpal") for c in result.contacts), \
+            (finger, result.stops)
+
+
+class StricterOverlap(SurfaceQuery):
+    """A query whose own overlap test (the add-on's is Blender's BVH on meshed capsules) sees
+    an overlap while the skin is still `margin` away: the stops must back off to it."""
+
+    def __init__(self, surface, margin):
+        super().__init__(surface)
+        self.margin = margin
+
+    def overlapping(self, heads, tails, radii):
+        return bool((self.gaps(heads, tails, radii) < self.margin).any())
+
+
+def test_a_stop_the_overlap_test_rejects_backs_off_only_as_far_as_it_must():
+    """However far the overlap test disagrees with the distance, the joint backs off to where
+    it agrees and no farther: not back to where the joint started."""
+    model = load_model()
+    cylinder = Cylinder([0.3, 0.05, 0.0], np.eye(3), 0.02, 0.12)
+    margin = 3e-3
+    query = StricterOverlap(cylinder, margin)
+    result = wrap(model, cylinder, query)
+    heads, tails, radii = placed_capsules(model, result.angles, result.wrist)
+    gaps = query.gaps(heads, tails, radii)
+    for dof, angle, why in result.stops:
+        if why == "object":
+            sweep = JointSweep(model, query, result.wrist, result.angles, dof)
+            assert angle > preshape(model)[DOF_INDEX[dof]]
+            assert not query.overlapping(*sweep.capsules_at(angle)), dof
+            assert query.overlapping(*sweep.capsules_at(angle + math.radians(0.1))), dof
+    assert (gaps >= -PENETRATION_TOL).all() and np.sort(gaps)[0] <= margin + CONTACT_TOL
