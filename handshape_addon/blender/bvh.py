@@ -11,6 +11,7 @@ from mathutils.bvhtree import BVHTree
 
 from ..solver import progress
 from ..solver.geometry import capsule_mesh
+from ..solver.geometry_ops import closest_on_triangles
 from ..solver.grasped import GraspedMesh, merged_mesh
 from ..solver.kinematics import SEGMENTS, segment_length, segment_radius
 from ..solver.mesh_topology import (edge_normal_sums, edge_topology, open_edges, principal_extents, shell_centre,
@@ -123,47 +124,32 @@ class BVHSurface(Surface):
         return feats
 
     def _nearest(self, points):
+        """(points, their closest points on the mesh, the triangles and the features those lie
+        on: 0 the face, 1-3 an edge, 4-6 a corner). The tree finds the triangle; the point on
+        it is found again in double precision, since the tree's own is single precision and
+        on a sliver that is enough to put a corner's closest point on an edge instead."""
         p = np.asarray(points, float)
+        flat = p.reshape(-1, 3)
         find = self.tree.find_nearest
         # Plain lists in and out: per-point numpy indexing would cost more than the query.
-        hits = [find(q) for q in p.reshape(-1, 3).tolist()]
-        loc = np.array([h[0] for h in hits], float).reshape(p.shape)
-        index = np.fromiter((h[2] for h in hits), np.int64, len(hits)).reshape(p.shape[:-1])
-        return p, loc, index
-
-    def _feature_normals(self, loc, index):
-        """The pseudo-normal of the feature (face, edge, corner) each closest point lies on,
-        and whether that feature is the face itself."""
-        c = self._corners[index]
-        e0, e1, w = c[..., 1, :] - c[..., 0, :], c[..., 2, :] - c[..., 0, :], loc - c[..., 0, :]
-        d00, d01, d11 = (np.einsum("...i,...i", a, b) for a, b in ((e0, e0), (e0, e1), (e1, e1)))
-        d20, d21 = np.einsum("...i,...i", w, e0), np.einsum("...i,...i", w, e1)
-        den = np.maximum(d00 * d11 - d01 * d01, 1e-300)
-        b1, b2 = (d11 * d20 - d01 * d21) / den, (d00 * d21 - d01 * d20) / den
-        b0 = 1 - b1 - b2
-        tol = 1e-6
-        on = np.stack([b0 < tol, b1 < tol, b2 < tol], axis=-1)       # off corner A, B, C
-        feature = np.zeros(index.shape, np.int64)                     # the face
-        edge_of = {(False, False, True): 1, (True, False, False): 2, (False, True, False): 3}  # AB, BC, CA
-        corner_of = {(False, True, True): 4, (True, False, True): 5, (True, True, False): 6}   # A, B, C
-        for pattern, fid in list(edge_of.items()) + list(corner_of.items()):
-            feature = np.where(np.all(on == np.array(pattern), axis=-1), fid, feature)
-        return self._features[index, feature], feature == 0
+        hits = [find(q) for q in flat.tolist()]
+        index = np.fromiter((h[2] for h in hits), np.int64, len(hits))
+        loc, feature = closest_on_triangles(flat, self._corners[index])
+        return p, loc.reshape(p.shape), index.reshape(p.shape[:-1]), feature.reshape(p.shape[:-1])
 
     def closest(self, points):
-        _, loc, index = self._nearest(points)
+        _, loc, index, feature = self._nearest(points)
         return loc, self.face_normals[index]
 
     def sdf(self, points):
-        p, loc, index = self._nearest(points)
+        p, loc, index, feature = self._nearest(points)
         v = p - loc
         dist = np.linalg.norm(v, axis=-1)
-        normals, on_face = self._feature_normals(loc, index)
-        pseudo_inside = np.einsum("...i,...i", v, normals) < 0
+        pseudo_inside = np.einsum("...i,...i", v, self._features[index, feature]) < 0
         if self.grasped.solid is None:
             return np.where(pseudo_inside, -dist, dist)
         inside = self.grasped.inside(p.reshape(-1, 3), pseudo_inside.reshape(-1), index.reshape(-1),
-                                     on_face.reshape(-1))
+                                     feature.reshape(-1) == 0)
         return np.where(inside.reshape(dist.shape), -dist, dist)
 
     def inside(self, points):

@@ -61,3 +61,37 @@ def transform_points(matrix, points):
 def axis_points(heads, tails, t):
     """Points along capsule axes: (..., 3) heads and tails at fractions t (T,) -> (..., T, 3)."""
     return heads[..., None, :] + (tails - heads)[..., None, :] * t[:, None]
+
+
+def closest_on_triangles(points, corners):
+    """Closest points of points (N, 3) on triangles (N, 3, 3) and the feature each lies on:
+    0 the face, 1-3 the edges AB, BC, CA, 4-6 the corners A, B, C.
+
+    Ericson's region test (Real-Time Collision Detection 5.1.5), its regions assigned in
+    reverse so that, as with his early returns, the first matching test wins.
+    """
+    a, b, c = corners[:, 0], corners[:, 1], corners[:, 2]
+    ab, ac = b - a, c - a
+
+    def dots(q):
+        return np.einsum("ij,ij->i", ab, points - q), np.einsum("ij,ij->i", ac, points - q)
+    (d1, d2), (d3, d4), (d5, d6) = dots(a), dots(b), dots(c)
+    va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        total = va + vb + vc
+        v, w = vb / total, vc / total
+        along_bc = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+        regions = (
+            ((va <= 0) & (d4 >= d3) & (d5 >= d6), 1 - along_bc, along_bc, 2),
+            ((vb <= 0) & (d2 >= 0) & (d6 <= 0), 0.0, d2 / (d2 - d6), 3),
+            ((d6 >= 0) & (d5 <= d6), 0.0, 1.0, 6),
+            ((vc <= 0) & (d1 >= 0) & (d3 <= 0), d1 / (d1 - d3), 0.0, 1),
+            ((d3 >= 0) & (d4 <= d3), 1.0, 0.0, 5),
+            ((d1 <= 0) & (d2 <= 0), 0.0, 0.0, 4),
+        )
+        feature = np.zeros(len(points), np.int64)
+        for region, region_v, region_w, region_feature in regions:
+            v = np.where(region, region_v, v)
+            w = np.where(region, region_w, w)
+            feature[region] = region_feature
+    return a + v[:, None] * ab + w[:, None] * ac, feature
