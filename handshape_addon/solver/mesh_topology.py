@@ -81,3 +81,22 @@ def folded_edges(vertices, triangles, edge_id, uses):
     a, b = face[start[two]], face[start[two] + 1]
     folded[two] = np.einsum("ij,ij->i", normals[a], normals[b]) < FOLD
     return folded
+
+
+def crumpled_vertices(vertices, triangles):
+    """Per vertex: its fan of triangles does not lie on one side of the plane across its
+    pseudo-normal (a triangle's normal points against it). Such a fan turns over on itself,
+    as where a surface passes through itself, and the pseudo-normal there does not tell which
+    side of the surface a point is on."""
+    corners = vertices[triangles]
+    cross = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    double_area = np.linalg.norm(cross, axis=1)
+    normals = cross / np.maximum(double_area, 1e-300)[:, None]
+    # From any corner the two edges span twice the triangle's area: no cross product per corner.
+    angles = np.arctan2(np.broadcast_to(double_area[:, None], (len(triangles), 3)),
+                        np.einsum("fki,fki->fk", corners[:, [1, 2, 0]] - corners, corners[:, [2, 0, 1]] - corners))
+    pseudo = vertex_normal_sums(triangles, angles, normals, len(vertices))[triangles]   # (F, 3, 3)
+    against = np.einsum("fki,fi->fk", pseudo, normals) < 0
+    crumpled = np.zeros(len(vertices), bool)
+    crumpled[triangles[against]] = True
+    return crumpled

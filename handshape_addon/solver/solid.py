@@ -17,7 +17,7 @@ from functools import cached_property
 
 import numpy as np
 
-from .mesh_topology import edge_topology, folded_edges, signed_volumes, solid_centre
+from .mesh_topology import crumpled_vertices, edge_topology, folded_edges, signed_volumes, solid_centre
 from .progress import run
 from .winding import WindingTree, dot, quartered
 
@@ -118,7 +118,8 @@ class Solid:
     as a progress generator.
 
     A triangle of a closed part whose box meets no other part's box is boundary without a
-    query: the others add nothing there. That is exact unless the part passes through itself.
+    query: the others add nothing there. That is exact unless the part passes through itself,
+    so a part that shows it does (folded edges, crumpled fans) is measured as an open one.
     """
 
     def __init__(self, vertices, triangles):
@@ -139,8 +140,11 @@ class Solid:
         self._triangles = np.where(flip[:, None], kept[:, [0, 2, 1]], kept)
         # A closed part whose faces fold onto each other (a concave polygon triangulated over
         # itself) overlaps itself: it is measured as an open part is, by its winding number.
+        # So is one where a corner's fan crumples (a noisy scan's decimated spikes passing
+        # through its surface): its faces, their edges and corners may face inward anywhere.
         edge_id, uses = edge_topology(self._triangles, len(self.vertices))
         folded = folded_edges(self.vertices, self._triangles, edge_id, uses)[edge_id].any(axis=1)
+        folded |= crumpled_vertices(self.vertices, self._triangles)[self._triangles].any(axis=1)
         self._closed &= np.bincount(part, folded, part.max() + 1)[part] == 0
         yield 0.2, "building the winding-number tree"
         corners = self.vertices[self._triangles]

@@ -16,7 +16,6 @@ import math
 import sys
 from pathlib import Path
 
-import bpy
 import numpy as np
 import pytest
 from mathutils import Vector
@@ -43,8 +42,6 @@ GRASPED = {
 }
 PRECISION_FAILS_TODAY = {}
 WRAP_FAILS_TODAY = {}
-if bpy.app.version < (5, 0, 0):  # their Decimate makes another noisy sphere than 5.0's
-    WRAP_FAILS_TODAY["noisy"] = "the little finger, past the end of the object, can reach its end but does not close on it"
 _plans = {}
 
 

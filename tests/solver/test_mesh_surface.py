@@ -404,3 +404,18 @@ def test_a_cap_triangulated_over_itself_is_measured_by_its_solid():
     outside = np.array([[0.7, 0.0, 0.45], [0.0, 0.0, 0.6], [0.45, 0.3, 0.55]])
     assert (mesh.sdf(inside) < 0).all() and (mesh.sdf(outside) > 0).all()
     assert mesh.volume == pytest.approx(1.0, rel=0.02)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_a_part_that_passes_through_itself_is_signed_by_its_solid(seed):
+    """A scan-like blob, its vertices scattered so far that its surface passes through itself
+    and corners' fans turn over, beside a part of its own (so the mesh is a soup): closed and
+    alone, its faces would be trusted, and their pseudo-normals call far points inside."""
+    rng = np.random.default_rng(seed)
+    vertices, triangles = uv_sphere(8, 16, 0.03)
+    vertices = vertices + rng.normal(scale=0.003, size=vertices.shape)
+    other, other_triangles = box_mesh(0.01, centre=(0.2, 0.0, 0.0))
+    mesh = MeshSurface(np.vstack([vertices, other]), np.vstack([triangles, other_triangles + len(vertices)]))
+    direction = rng.normal(size=(5000, 3))
+    points = direction / np.linalg.norm(direction, axis=1, keepdims=True) * rng.uniform(0.0, 0.1, (5000, 1))
+    np.testing.assert_array_equal(mesh.sdf(points) < 0, mesh.grasped.solid.inside(points))
