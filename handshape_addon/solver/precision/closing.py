@@ -15,43 +15,50 @@ from .contacts import CLEARANCE, GRASPS, finger_columns
 
 CLOSE_COARSE = (np.radians(np.linspace(-10, 90, 11)), np.radians(np.linspace(0, 110, 12)))
 CLOSE_FINE = np.radians(np.linspace(-5, 5, 5))
+# Abductions (degrees from the template's) the closing also tries: a finger whose plane
+# misses a small or irregular object turns toward it, as a finger does when it closes.
+CLOSE_ABDUCTION = np.radians([0.0, -8.0, 8.0])
 
 
 def close_finger(model, surface, q, wrist, finger, previous=None):
-    """Flex a finger (its abduction kept) until its pad rests on the surface.
+    """Flex a finger until its pad rests on the surface, turning it a little where its plane
+    misses the object.
 
-    Over a grid of MCP and PIP flexion, then a finer one around the best, the pose whose
-    distal skin is nearest to touching, with the pad facing the surface and no phalanx
+    Over a grid of abduction, MCP and PIP flexion, then a finer one around the best, the pose
+    whose distal skin is nearest to touching, with the pad facing the surface and no phalanx
     inside the object, is kept; the contact refinement then makes the touch exact.
     """
-    mcp, pip = (g.ravel() for g in np.meshgrid(*CLOSE_COARSE, indexing="ij"))
-    grid = np.broadcast_to(np.stack([mcp, pip], -1), (len(q), len(mcp), 2))
+    abd = q[:, finger_columns(finger)[0]]
+    turn, mcp, pip = (g.ravel() for g in np.meshgrid(CLOSE_ABDUCTION, *CLOSE_COARSE, indexing="ij"))
+    grid = np.stack([abd[:, None] + turn, np.broadcast_to(mcp, (len(q), len(mcp))),
+                     np.broadcast_to(pip, (len(q), len(pip)))], -1)
     best, cost = closing_cost(model, surface, q, wrist, finger, grid, previous)
     dm, dp = (g.ravel() for g in np.meshgrid(CLOSE_FINE * 2, CLOSE_FINE * 2.2, indexing="ij"))
-    fine = best[:, None] + np.stack([dm, dp], -1)[None]
+    fine = best[:, None] + np.stack([np.zeros_like(dm), dm, dp], -1)[None]
     best2, cost2 = closing_cost(model, surface, q, wrist, finger, fine, previous)
     best = np.where((cost2 < cost)[:, None], best2, best)
     found = np.isfinite(np.minimum(cost, cost2))
     cols = finger_columns(finger)
-    q[found, cols[1]] = best[found, 0]
-    q[found, cols[2]] = best[found, 1]
-    q[found, cols[3]] = model.dip_per_pip * best[found, 1]
+    q[found, cols[0]] = best[found, 0]
+    q[found, cols[1]] = best[found, 1]
+    q[found, cols[2]] = best[found, 2]
+    q[found, cols[3]] = model.dip_per_pip * best[found, 2]
 
 
 def closing_cost(model, surface, q, wrist, finger, flexions, previous=None):
-    """Best (MCP, PIP) per candidate among `flexions` (N, G, 2), and its |distal gap| (inf: none).
+    """Best (abduction, MCP, PIP) per candidate among `flexions` (N, G, 3), and its |distal
+    gap| (inf: none).
 
     With `previous` (the neighbour closed before), poses that break the MCP inequality with
     it or overlap its skin by more than the tolerance are not taken.
     """
     cols = finger_columns(finger)
     lim = model.limits[cols]
-    flexions = np.stack([np.clip(flexions[..., 0], *lim[1]), np.clip(flexions[..., 1], *lim[2])], -1)
+    flexions = np.stack([np.clip(flexions[..., i], *lim[i]) for i in range(3)], -1)
     n, g = flexions.shape[:2]
     trial = np.repeat(q[:, None], g, axis=1)
-    trial[..., cols[1]] = flexions[..., 0]
-    trial[..., cols[2]] = flexions[..., 1]
-    trial[..., cols[3]] = model.dip_per_pip * flexions[..., 1]
+    trial[..., cols[:3]] = flexions
+    trial[..., cols[3]] = model.dip_per_pip * flexions[..., 2]
     frames = digit_frames(model, finger, trial)
     parts = ("proximal", "middle", "distal")
     radii = np.array([segment_radius(model, f"{finger}_{p}") for p in parts])
@@ -72,7 +79,7 @@ def closing_cost(model, surface, q, wrist, finger, flexions, previous=None):
     if previous is not None:
         for first, second, lo, hi in model.mcp_difference:
             if (first, second) == (previous, finger):
-                diff = q[:, None, DOF_INDEX[f"{previous}_mcp"]] - flexions[..., 0]
+                diff = q[:, None, DOF_INDEX[f"{previous}_mcp"]] - flexions[..., 1]
                 clear &= (diff > lo) & (diff < hi)
         ph, pt = digit_world_segments(model, previous, q, wrist)                  # (N, 3, 3)
         r_prev = np.array([segment_radius(model, f"{previous}_{p}") for p in parts])

@@ -18,9 +18,10 @@ WIDTH_SLACK = 1e-3     # templates only start the search: a millimetre either si
 _ROWS = 96             # thumb samples measured against all others at a time
 
 
-def _best_partners(points, normals, w_min, w_max, cos_cone):
+def _best_partners(points, normals, w_min, w_max, cos_cone, preferred_min):
     """Per sample: the partner whose line makes the smallest worse angle with both inward
-    normals, inside the cones and the widths (-1: none)."""
+    normals, inside the cones and the widths (-1: none); one at least `preferred_min` apart
+    where there is one."""
     n = len(points)
     partner = np.full(n, -1)
     for start in range(0, n, _ROWS):
@@ -32,16 +33,22 @@ def _best_partners(points, normals, w_min, w_max, cos_cone):
         at_other = np.einsum("rnk,nk->rn", u, normals)                            # -u along -n_other
         worse = np.minimum(at_thumb, at_other)
         ok = (worse >= cos_cone) & (width >= w_min - WIDTH_SLACK) & (width <= w_max + WIDTH_SLACK)
+        if preferred_min > w_min:
+            # A cosine is at most 1: the bonus puts every preferred partner first.
+            worse = worse + 2.0 * (width >= preferred_min - WIDTH_SLACK)
         worse = np.where(ok, worse, -np.inf)
         best = np.argmax(worse, axis=1)
         partner[rows] = np.where(np.isfinite(worse[np.arange(len(best)), best]), best, -1)
     return partner
 
 
-def opposition_pairs(surface, rng, w_min, w_max, cone_half_angle):
-    """Up to PAIRS opposition pairs spread over the surface, central ones first; None if none."""
+def opposition_pairs(surface, rng, w_min, w_max, cone_half_angle, preferred_min=0.0):
+    """Up to PAIRS opposition pairs spread over the surface, central ones first; None if none.
+    A sample pairs with a partner under `preferred_min` apart only when it has no other, and
+    such thin pairs come last (the key pinch takes thin objects obliquely, but squarely what
+    it can)."""
     points, normals = surface.sample(PAIR_SAMPLES, rng)
-    partner = _best_partners(points, normals, w_min, w_max, math.cos(cone_half_angle))
+    partner = _best_partners(points, normals, w_min, w_max, math.cos(cone_half_angle), preferred_min)
     ok = partner >= 0
     if not ok.any():
         return None
@@ -55,7 +62,13 @@ def opposition_pairs(surface, rng, w_min, w_max, cone_half_angle):
     # Half the pairs by centrality, half in sampling order (spread over the surface), so
     # grasps near edges and ends are tried when central chords are blocked.
     apart = (np.linalg.norm(thumb[:, None] - thumb[None], axis=-1) > PAIR_SPACING * surface.torque_scale).tolist()
-    for order, quota in ((np.argsort(score), PAIRS // 2), (np.arange(len(score)), PAIRS)):
+    orders = (np.argsort(score), np.arange(len(score)))
+    if preferred_min > w_min:
+        # Thin pairs only after every preferred one, in both orders: they fill the list, never
+        # take a place (or the spacing) from a pair the thumb can face squarely.
+        thin = width < preferred_min - WIDTH_SLACK
+        orders = tuple(o[np.argsort(thin[o], kind="stable")] for o in orders)
+    for order, quota in zip(orders, (PAIRS // 2, PAIRS)):
         for i in order.tolist():
             if len(chosen) >= quota:
                 break

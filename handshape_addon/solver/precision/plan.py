@@ -21,7 +21,7 @@ from .rank import rank, score
 from .refine import refine
 from .results import RANKINGS, PlanOptions, PlanResult
 from .screen import screen
-from .templates import aperture_limits
+from .templates import aperture_limits, square_width
 from .validate import evaluate
 
 REFINE_BATCH = 12      # candidates refined and validated at a time, best screened first
@@ -71,7 +71,7 @@ def plan_steps(model: HandModel, surface, options: PlanOptions | str = PlanOptio
     yield 0.0, "reading the surface"
     exact, surface = surface, proxy_for(surface)
     yield 0.05, "finding opposing points"
-    pairs = opposition_pairs(surface, rng, w_min, w_max, opposition_limit(o.friction))
+    pairs = opposition_pairs(surface, rng, w_min, w_max, opposition_limit(o.friction), square_width(model, o.grasp))
     if pairs is None:
         cone = math.degrees(opposition_limit(o.friction))
         return PlanResult(o.grasp, [], f"no opposing surface points {w_min * 100:.1f}-{w_max * 100:.1f} cm apart "

@@ -241,9 +241,16 @@ def settle_finger(model, surface, q, wrist, finger, span=math.radians(8), steps=
                 node = 2 * node + np.where(up, 2, 1)
             steps -= k
         q[bracketed, col] = ((lo + hi) / 2)[bracketed]
+        return bracketed
 
-    bisect(surface, np.clip(q[:, col] - span, lo_lim, hi_lim), np.clip(q[:, col] + span, lo_lim, hi_lim), steps)
+    def around(half_width):
+        return np.clip(q[:, col] - half_width, lo_lim, hi_lim), np.clip(q[:, col] + half_width, lo_lim, hi_lim)
+
+    bisect(surface, *around(span), steps)
     if exact is not None:
         # The search surface is close, not exact: finish on the exact one in a narrow bracket.
-        fine = math.radians(2.5)
-        bisect(exact, np.clip(q[:, col] - fine, lo_lim, hi_lim), np.clip(q[:, col] + fine, lo_lim, hi_lim), 7)
+        near = bisect(exact, *around(math.radians(2.5)), 7)
+        # Beyond a convex edge (a gear's teeth, the ridges of a soup of hulls) the search
+        # surface lies up to a few millimetres inside the exact one, so the exact touch may be
+        # outside that bracket: those fingers are bisected on the exact surface over the span.
+        bisect(exact, *around(np.where(near, 0.0, span)), steps)

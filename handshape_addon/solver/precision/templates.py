@@ -12,11 +12,18 @@ from ..geometry_ops import normalize
 from ..ik import thumb_ik
 from ..kinematics import forward_kinematics, segment_radius
 from ..model import DOF_INDEX, DOF_NAMES, FINGERS, HandModel
+from ..tolerances import OPPOSITION_CAP
 from .contacts import GRASPS, LATERAL_S, PAD_S, contact_frames, contact_segment, to_right
 
 FINGER_GRID = {"mcp": np.linspace(-10, 90, 11), "pip": np.linspace(0, 110, 12)}
 LIBRARY_WIDTHS = np.arange(0.004, 0.16, 0.002)
 LIBRARY_OPPOSITION = math.radians(12.0)
+# The key pinch presses the thumb pad obliquely onto the side of the index: on an object
+# thinner than its squarely opposed widths (a key, a card, a coin) the thumb reaches the
+# index's side only tilted (30 degrees at 3 mm apart, 36 touching), and what holds is the
+# contacts' own opposition and the pad cone, which validation checks. Below those widths its
+# library takes poses up to the opposition cap; the pads' grasps keep the strict limit.
+THIN_OPPOSITION = {"LATERAL": OPPOSITION_CAP}
 CONE_ANGLES = np.radians([0.0, 6.0, 12.0])
 CONE_AZIMUTHS = np.radians(np.arange(0, 360, 45))
 # Fingers beyond the index flex a little more than it, as they do in a natural reach
@@ -37,6 +44,13 @@ TEMPLATE_ABDUCTION = {
     "LATERAL": ({"index": 0.0},),
 }
 _LIBRARY_CACHE: dict = {}
+
+
+def square_width(model: HandModel, grasp: str):
+    """The smallest width (metres) at which the library's thumb faces the virtual finger
+    squarely (within LIBRARY_OPPOSITION); thinner ones are taken obliquely (THIN_OPPOSITION)."""
+    lib = opposition_library(model, grasp)
+    return float(lib["width"][lib["error"] <= LIBRARY_OPPOSITION].min())
 
 
 def aperture_limits(model: HandModel, grasp: str):
@@ -113,10 +127,12 @@ def opposition_library(model: HandModel, grasp: str):
     d_best = np.argmin(best_err, axis=2)                                # (F, W)
     take = lambda a: np.take_along_axis(a, d_best[..., None, None] if a.ndim == 4 else d_best[..., None], 2)[:, :, 0]  # noqa: E731
     err = take(best_err)
-    fi, wi = np.nonzero(err <= LIBRARY_OPPOSITION)
-    if not len(fi):
+    square = err <= LIBRARY_OPPOSITION
+    if not square.any():
         raise PlanningError(f"the hand model {model.source} has no pose where the thumb opposes the "
                             f"{'index side' if grasp == 'LATERAL' else 'finger pads'}")
+    thinner = widths < widths[np.nonzero(square)[1].min()]
+    fi, wi = np.nonzero(square | (thinner & (err <= THIN_OPPOSITION.get(grasp, LIBRARY_OPPOSITION))))
     angles = take(best_angles)[fi, wi]
     q = finger_q[fi].copy()
     q[:, [DOF_INDEX[f"thumb_{d}"] for d in ("tr", "tm", "mcp", "tw", "ip")]] = angles
@@ -129,7 +145,8 @@ def opposition_library(model: HandModel, grasp: str):
 
 
 def templates(model, grasp, widths, per_variant=5):
-    """Library poses for each width (M): the best-opposed ones within a few millimetres of it."""
+    """Library poses for each width (M): the best-opposed ones within a few millimetres of it,
+    the nearest first among equals."""
     lib = opposition_library(model, grasp)
     widths = np.asarray(widths, float)
     close = np.abs(lib["width"][None] - widths[:, None]) <= 0.1 * widths[:, None] + 3e-3
@@ -141,7 +158,9 @@ def templates(model, grasp, widths, per_variant=5):
     for v in variants:
         usable = close & (lib["variant"] == v)[None] & (widths <= lib["widest"][v])[:, None]
         score = np.where(usable, lib["error"][None], np.inf)
-        pick = np.argsort(score, axis=1)[:, :share]
+        # Many poses oppose equally well (their error is the cone's tilt): among those, the
+        # nearest in width first, so the pick never depends on where a pose sits in the library.
+        pick = np.lexsort((np.abs(lib["width"][None] - widths[:, None]), score), axis=1)[:, :share]
         picks.append(pick)
         oks.append(np.isfinite(np.take_along_axis(score, pick, axis=1)))
     pick, ok = np.concatenate(picks, axis=1), np.concatenate(oks, axis=1)

@@ -42,3 +42,30 @@ def test_idle_fingers_stay_out_and_inside_the_mcp_inequalities():
         gaps = slab.sdf(axis_points(heads, tails, np.linspace(0, 1, 101))).min(axis=-1)
         radii = np.array([segment_radius(model, f"{finger}_{p}") for p in ("proximal", "middle", "distal")])
         assert ((gaps - radii).min(axis=1) >= -PENETRATION_TOL).all()
+
+
+def distal_gaps(model, surface, q, wrist, finger):
+    heads, tails = digit_world_segments(model, finger, q, wrist)
+    return surface.sdf(axis_points(heads[:, 2], tails[:, 2], np.linspace(0, 1, 101))).min(axis=-1) \
+        - segment_radius(model, f"{finger}_distal")
+
+
+def test_a_finger_whose_plane_misses_a_small_object_turns_onto_it():
+    # A thin rod beside the index's plane (toward the middle finger): flexing alone never
+    # meets it, the finger turns within its abduction limits to rest its pad on it.
+    model = load_model()
+    wrist = np.eye(4)[None].repeat(2, axis=0)
+    z = model.fingers["index"].mcp[2] - 0.014
+    rod = Box([0.16, 0.06, z], np.eye(3), [0.12, 0.02, 0.006])
+    straight = np.zeros((2, len(DOF_INDEX)))
+    flexed_only = straight.copy()
+    for mcp in np.radians(np.linspace(-10, 90, 41)):
+        for pip in np.radians(np.linspace(0, 110, 45)):
+            flexed_only[:, DOF_INDEX["index_mcp"]], flexed_only[:, DOF_INDEX["index_pip"]] = mcp, pip
+            flexed_only[:, DOF_INDEX["index_dip"]] = model.dip_per_pip * pip
+            assert (np.abs(distal_gaps(model, rod, flexed_only, wrist, "index")) > 1.5e-3).all()
+    q = straight.copy()
+    close_finger(model, rod, q, wrist, "index")
+    assert (np.abs(distal_gaps(model, rod, q, wrist, "index")) < 1.5e-3).all()
+    assert (q[:, DOF_INDEX["index_abd"]] > 0).all()        # turned toward the little-finger side
+    assert model.within_limits(q).all()

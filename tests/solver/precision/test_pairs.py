@@ -28,3 +28,17 @@ def test_pairs_are_opposed_surface_points_within_the_widths():
 def test_no_pairs_when_the_object_is_wider_than_the_hand_opens():
     cylinder = Cylinder([0.3, 0.05, 0.0], np.eye(3), 0.05, 0.3)
     assert opposition_pairs(cylinder, np.random.default_rng(0), 0.01, 0.05, opposition_limit(0.5)) is None
+
+
+def test_thin_pairs_only_where_a_sample_has_no_other_and_after_the_others():
+    # A 3 mm plate with a 2 cm rib: across the rib is the preferred width, across the plate
+    # only thin; the plate's samples pair across it, and those pairs come after the rib's.
+    plate = Box([0.3, 0.05, 0.0], np.eye(3), [0.09, 0.06, 0.003])
+    pairs = opposition_pairs(plate, np.random.default_rng(0), 0.002, 0.05, opposition_limit(0.5), 0.012)
+    assert pairs is not None and (pairs["width"] < 0.005).all()
+    rib = Box([0.3, 0.05, 0.0], np.eye(3), [0.02, 0.06, 0.03])
+    both = opposition_pairs(rib, np.random.default_rng(0), 0.002, 0.05, opposition_limit(0.5), 0.012)
+    thin = both["width"] < 0.012 - 1e-3
+    assert not thin.any() or thin[np.argmax(thin):].all()
+    assert (~thin).sum() >= (opposition_pairs(rib, np.random.default_rng(0), 0.012, 0.05,
+                                              opposition_limit(0.5))["width"] > 0).sum()

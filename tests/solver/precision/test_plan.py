@@ -65,7 +65,7 @@ def test_size_limits_are_reported_in_cm():
     with pytest.raises(precision.PlanningError, match=rf"too large for a pinch grasp: it is 30\.0 cm .* at most {hi * 100:.1f} cm"):
         precision.plan(model, Box([0.5, 0, 0], np.eye(3), [0.3, 0.3, 0.3]), "PINCH")
     with pytest.raises(precision.PlanningError, match="too small for a lateral grasp"):
-        precision.plan(model, Sphere([0.3, 0, 0], 0.002), "LATERAL")
+        precision.plan(model, Sphere([0.3, 0, 0], 0.001), "LATERAL")
     with pytest.raises(precision.PlanningError, match="unknown grasp type 'WRAPX'"):
         precision.plan(model, CASES[0][1], "WRAPX")
 

@@ -7,7 +7,8 @@ import pytest
 from handshape_addon.solver import forward_kinematics, load_model
 from handshape_addon.solver.precision import GRASPS, aperture_limits
 from handshape_addon.solver.precision.contacts import contact_frames
-from handshape_addon.solver.precision.templates import LIBRARY_OPPOSITION, opposition_library, templates
+from handshape_addon.solver.precision.templates import (LIBRARY_OPPOSITION, THIN_OPPOSITION, opposition_library,
+                                                        square_width, templates)
 
 
 @pytest.mark.parametrize("side", ["RIGHT", "LEFT"])
@@ -21,8 +22,12 @@ def test_library_thumb_pads_face_along_the_opposition_axis(grasp, side):
     _, thumb_out = contact_frames(model, grasp, pose, "thumb", 0.5)
     # The thumb pad faces the virtual finger: its outward pad direction along the axis toward it.
     angle = np.degrees(np.arccos(np.clip(np.einsum("ni,ni->n", thumb_out, lib["axis"][pick]), -1, 1)))
-    assert np.all(angle <= math.degrees(LIBRARY_OPPOSITION) + 45.0)  # the pad spans a range of fractions
-    assert np.all(lib["error"] <= LIBRARY_OPPOSITION)
+    limit = THIN_OPPOSITION.get(grasp, LIBRARY_OPPOSITION)
+    assert np.all(angle <= math.degrees(limit) + 45.0)  # the pad spans a range of fractions
+    assert np.all(lib["error"] <= limit)
+    # Only where the thumb cannot face it squarely (a thin object in a key pinch) is it oblique.
+    oblique = lib["error"] > LIBRARY_OPPOSITION
+    assert not oblique.any() or lib["width"][oblique].max() < lib["width"][~oblique].min()
     lo, hi = aperture_limits(model, grasp)
     assert 0 < lo < hi < 0.16
 
@@ -35,3 +40,23 @@ def test_templates_are_near_the_asked_width():
     picked = tpl["q"][0][tpl["ok"][0]]
     widths = [lib["width"][np.flatnonzero((lib["q"] == q).all(axis=1))[0]] for q in picked]
     assert np.all(np.abs(np.array(widths) - 0.04) <= 0.1 * 0.04 + 3e-3)
+
+
+def test_a_key_pinch_takes_thin_objects_obliquely():
+    # A card or a key between the thumb pad and the index's side: the library reaches widths
+    # of a few millimetres, below the ones where the thumb faces the side squarely.
+    model = load_model()
+    lo, _ = aperture_limits(model, "LATERAL")
+    assert lo <= 0.004 < square_width(model, "LATERAL")
+    for grasp in ("PINCH", "TRIPOD", "FIVE_FINGER"):
+        assert aperture_limits(model, grasp)[0] == square_width(model, grasp)
+
+
+def test_equally_opposed_templates_nearest_in_width_first():
+    model = load_model()
+    lib = opposition_library(model, "LATERAL")
+    tpl = templates(model, "LATERAL", [0.03])
+    picked = tpl["q"][0][tpl["ok"][0]]
+    rows = [np.flatnonzero((lib["q"] == q).all(axis=1))[0] for q in picked]
+    key = list(zip(lib["error"][rows], np.abs(lib["width"][rows] - 0.03)))
+    assert key == sorted(key)
