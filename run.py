@@ -126,6 +126,11 @@ def cmd_test(args):
         stage("real Blender 4.3: install the zip, blender -b --command handshape",
               ["bash", script, "run", "blender", "-b", "--factory-startup", "--python-exit-code", "1", "--python",
                "tests/packaging/real_blender_command.py", "--", f"dist/handshape-{version}-linux_x64.zip"])
+        stage("real Blender 4.3 with Mesa's EGL: a batch renders its previews headless",
+              ["bash", script, "run", "blender", "-b", "--factory-startup", "--python-exit-code", "1", "--python",
+               "tests/packaging/real_blender_batch.py", "--", "egl"])
+        stage("real Blender 4.3 without libEGL: each preview aborts, the batch keeps every grasp's line",
+              ["bash", "tests/packaging/real_blender_no_egl.sh", script])
         stage("real Blender 4.3 GUI under Xvfb: the sidebar tab draws (screenshot out/sidebar.png)",
               ["bash", "tests/packaging/sidebar_screenshot.sh", script, str(ROOT / "out" / "sidebar.png")])
         stage("real Blender 4.3 GUI under Xvfb: Calculate and Wrap show progress, Esc stops them "

@@ -1,16 +1,24 @@
-"""One input of the command line (cli.py): open or import it, plan or wrap, key, save, report.
+"""One object of a batch, inside a bpy (or Blender) process: open or import it, fit its size,
+plan or wrap each grasp type asked, key, save, and report JSON-ready records (records.py).
 
-Returns a JSON-ready record per input; an input that cannot be read is a record too.
+`run_task` is what a batch worker (worker.py) runs per object; the parent (cli.py, pool.py)
+never imports this module, so a crash here costs one object, not the batch.
 """
 from __future__ import annotations
 
+import hashlib
+import os
+import random
+import subprocess
+import sys
+import tempfile
 import time
 from pathlib import Path
 
 import bpy
 from mathutils import Vector
 
-from . import api, registration
+from . import api, pool, records, registration
 
 # Where a new hand puts the object: in front of its fingers, palm side (hand frame, metres).
 OBJECT_IN_HAND_FRAME = (0.3, 0.05, 0.0)
@@ -24,6 +32,15 @@ def ensure_registered():
     """Register the add-on's classes in a bpy module that has not (python -m handshape_addon.cli)."""
     if not registration.registered():
         registration.register()
+
+
+def file_hash(path):
+    """SHA-256 of the input, so a data set names exactly which bytes each line grasped."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
 
 
 def _load(path, object_name):
@@ -52,6 +69,27 @@ def _load(path, object_name):
     return max(meshes, key=lambda o: len(o.data.polygons)), None
 
 
+def fit_size(fit, seed, path):
+    """The largest side (metres) `fit` asks for this object: (low, high) drawn from a generator
+    seeded by the seed and the file's name, so the size of an object does not depend on the
+    order or the worker that grasps it."""
+    low, high = fit
+    return low if low == high else random.Random(f"{seed}/{path.name}").uniform(low, high)
+
+
+def _fit(target, size):
+    """Scale the object uniformly so its largest world side is `size`; returns the factor."""
+    bpy.context.view_layer.update()
+    corners = [target.matrix_world @ Vector(c) for c in target.bound_box]
+    largest = max(max(c[i] for c in corners) - min(c[i] for c in corners) for i in range(3))
+    if largest <= 0.0:
+        return 1.0  # nothing to scale: the planner refuses a flat or empty object with its own reason
+    factor = size / largest
+    target.scale = target.scale * factor
+    bpy.context.view_layer.update()
+    return factor
+
+
 def _hand_for(target):
     """The scene's hand, or a new right hand placed so that the object sits in front of its fingers."""
     hand = bpy.context.scene.handshape.hand
@@ -63,45 +101,109 @@ def _hand_for(target):
     return api.add_hand(location=tuple(centre - Vector(OBJECT_IN_HAND_FRAME)))
 
 
-def _grasp(hand, target, grasp, friction, frames, record):
-    """Wrap or plan and animate; the metrics go into `record`."""
+def _grasp(hand, target, grasp, task):
+    """Wrap or plan and animate; returns one record body per rank (records.py)."""
+    frames = task.get("frames")
     if grasp == "WRAP":
         frames = frames or (1, 60)
         result = api.wrap(hand, target, frame_start=frames[0], frame_end=frames[1])
-        record.update(valid=True, contact_ratio=result.contact_ratio, penetration=result.max_penetration,
-                      contacts=list(result.contacts), warnings=list(result.warnings))
-        return
+        return [records.wrap_record(hand, target, result)]
     frames = frames or (1, 40)
-    result = api.calculate(hand, target, api.PlanOptions(grasp=grasp, friction=friction))
-    m = result.best.metrics if result.best else {}
-    record.update(valid=result.valid, epsilon=m.get("epsilon"), u=m.get("u"), gap=m.get("max_gap"),
-                  penetration=m.get("max_penetration"), force_closure=m.get("force_closure"), reason=result.reason)
+    options = api.PlanOptions(grasp=grasp, friction=task.get("friction", 0.5), keep=max(task.get("candidates", 1), 1),
+                              seed=task.get("seed", 0))
+    result = api.calculate(hand, target, options)
     if result.valid:
         api.animate(hand, frames[0], frames[1])
+    return records.plan_records(hand, target, result, options.keep)
 
 
-def grasp_file(path, grasp, object_name=None, friction=0.5, frames=None, output=None, preview=None):
-    """Grasp one input file; returns (record dict, readable)."""
-    record = {"input": str(path), "grasp": grasp}
-    target, error = _load(path, object_name)
-    if error:
-        record.update(valid=False, error=error)
-        return record, False
-    record["object"] = target.name
+def grasp_one(path, grasp, task, output):
+    """Grasp one input with one grasp type: the records of its ranks, the hand and the target
+    (None when the input could not be read) and the times of each stage."""
+    times = {}
     start = time.perf_counter()
+    base = {"input": str(path), "grasp": grasp}
+    target, error = _load(path, task.get("object"))
+    if error:
+        return [dict(base, valid=False, error=error, unreadable=True)], None, None, {"load": time.perf_counter() - start}
+    base.update(object=target.name, scale=1.0)
+    if task.get("fit"):
+        base["scale"] = _fit(target, fit_size(task["fit"], task.get("seed", 0), path))
+    times["load"] = time.perf_counter() - start
+    start = time.perf_counter()
+    hand = None
     try:
         hand = _hand_for(target)
         bpy.context.scene.handshape.target = target
-        _grasp(hand, target, grasp, friction, frames, record)
+        bodies = _grasp(hand, target, grasp, task)
     except api.HandshapeError as exc:
-        record.update(valid=False, reason=str(exc))
-    record["time"] = time.perf_counter() - start
-    if record.get("epsilon") is not None and record["epsilon"] != record["epsilon"]:
-        record["epsilon"] = None  # not computed (NaN is not JSON)
+        bodies = [{"rank": 1, "valid": False, "reason": str(exc)}]
+    times["plan"] = time.perf_counter() - start
+    start = time.perf_counter()
     if output:
         Path(output).parent.mkdir(parents=True, exist_ok=True)
         bpy.ops.wm.save_as_mainfile(filepath=str(output))
-        record["blend"] = str(output)
-    if preview and record.get("valid"):
-        record["preview"] = api.render_preview(hand, target, str(preview))
-    return record, True
+        base["blend"] = str(output)
+    times["write"] = time.perf_counter() - start
+    base["time"] = times["plan"]
+    return [dict(base, **body) for body in bodies], hand, target, times
+
+
+def run_task(task):
+    """The messages of one object (a dict from the parent): per grasp type, its lines, then
+    its preview (rendered by a process of its own). The lines go first: a preview that outlives
+    --timeout leaves them with the parent."""
+    path = Path(task["input"])
+    digest = file_hash(path) if path.is_file() else None
+    for grasp in task["types"]:
+        outputs = task["outputs"].get(grasp, {})
+        lines, hand, target, times = grasp_one(path, grasp, task, outputs.get("blend"))
+        for line in lines:
+            line.update(hash=digest, times=times)
+        yield {"lines": lines}
+        preview = outputs.get("preview")
+        if not preview:
+            continue
+        if hand is None or not lines[0].get("valid"):
+            yield {"grasp": grasp, "preview_error": "no valid grasp to show"}
+            continue
+        yield dict(_preview(task, outputs.get("blend"), preview), grasp=grasp)
+
+
+def _preview(task, blend, png):
+    """Render the grasp just made in a process of its own: a Blender without an EGL library
+    aborts in the renderer, and that must not take this worker and the object's other grasp
+    types with it. Returns the message: the preview, or why there is none."""
+    start = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="handshape-preview-") as folder:
+        if not blend:
+            blend = str(Path(folder) / "grasp.blend")
+            bpy.ops.wm.save_as_mainfile(filepath=blend, copy=True)
+        try:
+            done = subprocess.run(pool.launcher("batch", f"render_saved({blend!r}, {png!r})"), capture_output=True,
+                                  text=True, timeout=task.get("timeout"))
+        except subprocess.TimeoutExpired:
+            return {"preview_error": f"the render took longer than {task['timeout']:g} s"}
+    if done.returncode < 0:
+        return {"preview_error": f"Blender aborted while rendering ({pool.signal_name(done.returncode)}): "
+                                 f"{pool.last_lines(done.stdout + done.stderr)}"}
+    if done.returncode != 0:
+        return {"preview_error": f"the render failed: {pool.last_lines(done.stderr)}"}
+    return {"preview": png, "seconds": time.perf_counter() - start}
+
+
+def render_saved(blend, png):
+    """The preview process: render the saved grasp of `blend` to `png`, then leave (status 0
+    when written; without the bpy 4.2 module's teardown, which can crash)."""
+    status = 0
+    try:
+        bpy.ops.wm.open_mainfile(filepath=blend)
+        ensure_registered()
+        scene = bpy.context.scene
+        api.render_preview(scene.handshape.hand, scene.handshape.target, png)
+    except (api.HandshapeError, RuntimeError) as exc:
+        print(f"{type(exc).__name__}: {exc}", file=sys.stderr)
+        status = 1
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(status)

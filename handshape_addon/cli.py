@@ -2,23 +2,53 @@
 
     blender -b --command handshape grasp --input scene.blend --object Cup --type TRIPOD \\
         --output out.blend --json out.json --preview out.png
-    python -m handshape_addon.cli grasp --input meshes/ --type WRAP --output out/ --json out/grasps.jsonl
+    python -m handshape_addon.cli grasp --input meshes/ --type PINCH,WRAP --fit 5-10cm --jobs 2 \\
+        --timeout 120 --output out/ --json out/grasps.jsonl --resume
 
 --input is a .blend (with --object, the mesh to grasp; its scene's hand, or a new one), a mesh
-file (.obj, .stl, .ply, .glb, .gltf) or a folder of them (one JSON line, one .blend and one
-preview per object, then a summary). The exit status is non-zero only when an input could
-not be read. The work on each input is batch.py's; this module parses and loops.
+file (.obj, .stl, .ply, .glb, .gltf) or a folder of them. Each object is grasped in a worker
+process (pool.py), so a crash or a hang
+costs that object's line only; each line is appended to --json the moment its object is done.
+The exit status is non-zero when an input could not be read or an object failed. This module
+parses, makes the tasks, writes the lines and the summary; it never imports bpy.
 """
 from __future__ import annotations
 
 import argparse
 import json
 import os
+import re
 import sys
+import time
 from pathlib import Path
+
+from . import meter, pool
 
 GRASP_TYPES = ("PINCH", "TRIPOD", "FIVE_FINGER", "LATERAL", "WRAP")  # solver.precision.GRASPS and the wrap
 MESH_SUFFIXES = (".obj", ".stl", ".ply", ".glb", ".gltf")  # batch.IMPORTERS
+UNITS = {"mm": 0.001, "cm": 0.01, "m": 1.0}
+
+
+def grasp_types(text):
+    """`PINCH,TRIPOD,WRAP` -> ("PINCH", "TRIPOD", "WRAP")."""
+    types = tuple(dict.fromkeys(t.strip().upper() for t in text.split(",") if t.strip()))
+    unknown = [t for t in types if t not in GRASP_TYPES]
+    if unknown or not types:
+        raise argparse.ArgumentTypeError(f"unknown grasp type {', '.join(unknown) or text!r}: use "
+                                         f"{', '.join(GRASP_TYPES)}, several with commas")
+    return types
+
+
+def fit_range(text):
+    """`8cm` -> (0.08, 0.08); `5-10cm` -> (0.05, 0.10); metres."""
+    match = re.fullmatch(r"\s*([0-9.]+)\s*(?:-\s*([0-9.]+))?\s*(mm|cm|m)\s*", text)
+    if not match:
+        raise argparse.ArgumentTypeError(f"{text!r}: give a size with its unit, 8cm, or a range, 5-10cm")
+    low = float(match[1]) * UNITS[match[3]]
+    high = float(match[2]) * UNITS[match[3]] if match[2] else low
+    if not 0.0 < low <= high:
+        raise argparse.ArgumentTypeError(f"{text!r}: the sizes must be positive, the smaller first")
+    return low, high
 
 
 def parser():
@@ -27,38 +57,114 @@ def parser():
     g = sub.add_parser("grasp", help="plan (or wrap), key the animation, save, report")
     g.add_argument("--input", required=True, help=".blend, mesh file or folder of mesh files")
     g.add_argument("--object", help="in a .blend: the mesh object to grasp (default: the scene's target)")
-    g.add_argument("--type", default="PINCH", choices=GRASP_TYPES, help="grasp type (default PINCH)")
+    g.add_argument("--type", default=("PINCH",), type=grasp_types,
+                   help="grasp types, comma-separated: a line per object and type (default PINCH)")
     g.add_argument("--friction", type=float, default=0.5)
     g.add_argument("--frames", type=int, nargs=2, default=None, metavar=("START", "END"),
                    help="frame range of the keys (default 1 40; 1 60 for WRAP)")
+    g.add_argument("--fit", type=fit_range, help="scale each object so its largest side is this size (8cm), "
+                                                 "or a size drawn per object from a range (5-10cm)")
+    g.add_argument("--seed", type=int, default=0, help="seed of the planner and of --fit's sizes (default 0)")
+    g.add_argument("--candidates", type=int, default=1, metavar="K",
+                   help="a line for each of the K best candidates of a precision grasp, with its rank")
     g.add_argument("--output", help="the .blend to write (a folder for a folder input)")
-    g.add_argument("--json", help="metrics as JSON (one line per object for a folder input)")
+    g.add_argument("--json", help="metrics as JSON lines, appended as each object finishes")
     g.add_argument("--preview", help="contact-sheet PNG (a folder for a folder input)")
+    g.add_argument("--resume", action="store_true", help="skip the objects and types --json already holds")
+    g.add_argument("--timeout", type=float, help="seconds an object may take before it is stopped")
+    g.add_argument("--jobs", type=int, default=1, help="worker processes on this machine (default 1)")
     return p
 
 
-def _write_json(path, records):
-    if path:
-        Path(path).parent.mkdir(parents=True, exist_ok=True)
-        Path(path).write_text("".join(json.dumps(r) + "\n" for r in records))
+def _outputs(args, path, folder):
+    """{type: {"blend": path, "preview": path}} of one input: one file per type when there are several."""
+    out = {}
+    for grasp in args.type:
+        suffix = f"_{grasp.lower()}" if len(args.type) > 1 else ""
+        files = {}
+        for key, given, ext in (("blend", args.output, ".blend"), ("preview", args.preview, ".png")):
+            if given and folder:
+                files[key] = str(Path(given) / f"{path.stem}{suffix}{ext}")
+            elif given:
+                files[key] = str(Path(given).with_name(f"{Path(given).stem}{suffix}{Path(given).suffix}"))
+        out[grasp] = files
+    return out
 
 
-def _grasp_folder(args, source, grasp_file):
-    inputs = sorted(p for p in source.iterdir() if p.suffix.lower() in MESH_SUFFIXES)
-    out_dir = Path(args.output) if args.output else None
-    prev_dir = Path(args.preview) if args.preview else None
-    records, unreadable = [], 0
+def tasks_of(args, source, done=frozenset()):
+    """One task per input object, without the grasp types `done` holds for it."""
+    folder = source.is_dir()
+    inputs = sorted(p for p in source.iterdir() if p.suffix.lower() in MESH_SUFFIXES) if folder else [source]
+    tasks = []
     for path in inputs:
-        record, readable = grasp_file(path, out_dir / f"{path.stem}.blend" if out_dir else None,
-                                      prev_dir / f"{path.stem}.png" if prev_dir else None)
-        unreadable += not readable
-        records.append(record)
-        print(json.dumps(record), flush=True)
-        _write_json(args.json, records)  # after every object: a long batch leaves partial results
-    valid = sum(bool(r.get("valid")) for r in records)
-    print(f"handshape: {len(records)} inputs, {valid} grasped, {len(records) - valid - unreadable} without a "
-          f"valid grasp, {unreadable} unreadable", flush=True)
-    return 1 if unreadable else 0
+        types = [t for t in args.type if (str(path), t) not in done]
+        if types:
+            tasks.append({"input": str(path), "object": args.object, "types": types, "friction": args.friction,
+                          "frames": args.frames, "fit": args.fit, "seed": args.seed, "candidates": args.candidates,
+                          "timeout": args.timeout, "outputs": _outputs(args, path, folder)})
+    return tasks
+
+
+def finished_lines(path):
+    """(input, grasp) pairs a JSON-lines file holds; a last line cut short by a kill is dropped
+    from the file, so the lines appended after it stay one per line."""
+    path = Path(path)
+    if not path.exists():
+        return set()
+    data = path.read_bytes()
+    complete = data[:data.rfind(b"\n") + 1]
+    if len(complete) < len(data):
+        os.truncate(path, len(complete))
+    done = set()
+    for line in complete.decode().splitlines():
+        try:
+            record = json.loads(line)
+        except json.JSONDecodeError:
+            continue
+        done.add((record.get("input"), record.get("grasp")))
+    return done
+
+
+class Output:
+    """Where the lines go: appended to --json and flushed at once (or to stdout without it)."""
+
+    def __init__(self, path, resume):
+        self.file = None
+        if path:
+            Path(path).parent.mkdir(parents=True, exist_ok=True)
+            self.file = open(path, "a" if resume else "w")
+
+    def write(self, lines):
+        text = "".join(json.dumps(line) + "\n" for line in lines)
+        stream = self.file or sys.stdout
+        stream.write(text)  # one write per object: a kill leaves whole objects, at most one line cut
+        stream.flush()
+        if self.file:
+            os.fsync(self.file.fileno())
+
+    def close(self):
+        if self.file:
+            self.file.close()
+
+
+def _run(args, tasks):
+    return pool.run_local(tasks, max(args.jobs, 1), args.timeout)
+
+
+def _summary(counts, objects, skipped, seconds):
+    rate = objects / seconds if seconds > 0 else 0.0
+    return (f"handshape: {objects} inputs in {seconds:.1f} s ({rate:.2f} objects/s), {counts['lines']} lines: "
+            f"{counts['grasped']} grasped, {counts['invalid']} without a valid grasp, {counts['unreadable']} "
+            f"unreadable, {counts['failed']} failed (crash, timeout or error)"
+            + (f"; {skipped} inputs already done (--resume)" if skipped else ""))
+
+
+def _count(counts, lines):
+    for line in lines:
+        counts["lines"] += 1
+        kind = ("unreadable" if line.get("unreadable") else "failed") if line.get("error") else \
+            "grasped" if line.get("valid") else "invalid"
+        counts[kind] += line.get("rank", 1) == 1
 
 
 def command(argv):
@@ -69,25 +175,24 @@ def command(argv):
     if not source.exists():
         print(f"handshape: {source} does not exist", file=sys.stderr)
         return 1
-    from . import batch  # bpy and the whole add-on: only once there is work, so --help stays light
-
-    def grasp_file(path, output, preview):
-        return batch.grasp_file(path, args.type, args.object, args.friction, args.frames, output, preview)
-
-    if source.is_dir():
-        return _grasp_folder(args, source, grasp_file)
-    record, readable = grasp_file(source, args.output, args.preview)
-    _write_json(args.json, [record])
-    print(json.dumps(record), flush=True)
-    return 0 if readable else 1
+    done = finished_lines(args.json) if args.resume and args.json else set()
+    tasks = tasks_of(args, source, done)
+    skipped = len(tasks_of(args, source)) - len(tasks)
+    output = Output(args.json, args.resume)
+    counts = dict.fromkeys(("lines", "grasped", "invalid", "unreadable", "failed"), 0)
+    progress = meter.Meter(len(tasks))
+    start = time.monotonic()
+    try:
+        for _, lines in _run(args, tasks):
+            output.write(lines)
+            _count(counts, lines)
+            progress.update(any(line.get("error") for line in lines))
+    finally:
+        progress.close()
+        output.close()
+    print(_summary(counts, len(tasks), skipped, time.monotonic() - start), flush=True)
+    return 1 if counts["unreadable"] or counts["failed"] else 0
 
 
 if __name__ == "__main__":
-    from . import batch  # run by the bpy module: register the add-on before any file is read
-    batch.ensure_registered()
-    status = command(sys.argv[1:])
-    sys.stdout.flush()
-    sys.stderr.flush()
-    # The bpy 4.2 module can crash while the interpreter tears it down, after all the work
-    # is done: leave without the teardown so the exit status is the command's own.
-    os._exit(status)
+    sys.exit(command(sys.argv[1:]))

@@ -11,9 +11,9 @@ import pytest
 from handshape_addon import api, cli
 
 ROOT = Path(__file__).resolve().parents[2]
-# A real Blender binary renders only with a display; the bpy wheel renders headless (EGL).
+# Both render headless through EGL: the bpy wheel, and a real Blender with Mesa's EGL (the
+# chroot of ../shared/tools/real-blender.sh; tests/packaging/real_blender_no_egl.sh without it).
 REAL_BLENDER = "site-packages" not in bpy.__file__
-needs_render = pytest.mark.skipif(REAL_BLENDER, reason="Workbench needs a display in a real Blender")
 
 
 def write_meshes(folder):
@@ -34,7 +34,7 @@ def test_blend_input(tmp_path):
     src = tmp_path / "scene.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(src))
     del hand
-    preview = [] if REAL_BLENDER else ["--preview", str(tmp_path / "out.png")]
+    preview = ["--preview", str(tmp_path / "out.png")]
     status = cli.command(["grasp", "--input", str(src), "--object", "Cup", "--type", "TRIPOD", "--output",
                       str(tmp_path / "out.blend"), "--json", str(tmp_path / "out.json"), *preview])
     assert status == 0
@@ -43,7 +43,7 @@ def test_blend_input(tmp_path):
     for key in ("epsilon", "u", "gap", "penetration", "time"):
         assert isinstance(record[key], float)
     assert record["gap"] <= 1e-3 and record["penetration"] <= 1e-3 and record["epsilon"] > 0
-    assert REAL_BLENDER or (tmp_path / "out.png").stat().st_size > 10000
+    assert (tmp_path / "out.png").stat().st_size > 10000
     bpy.ops.wm.open_mainfile(filepath=str(tmp_path / "out.blend"))
     hand = bpy.context.scene.handshape.hand
     assert hand.handshape.candidates[0].valid and hand.animation_data.action is not None
@@ -81,7 +81,6 @@ def test_blender_command_is_registered():
         assert handshape_addon.cli_handle is not None
 
 
-@needs_render
 def test_render_preview_operator(tmp_path):
     api.add_hand()
     api.add_object(shape="SPHERE", dimensions=(0.045,) * 3, location=(0.3, 0.05, 0.0))

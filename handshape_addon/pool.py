@@ -1,0 +1,201 @@
+"""The parent side of a batch, without bpy: worker processes that each grasp one object after
+another (worker.py), a per-object timeout, and a crash of one object turned into its line.
+
+One bpy per process (bpy is neither fork- nor thread-safe), so each worker is a child process
+of its own, started once and restarted only after an object killed or hung it. `--jobs N`
+runs N of them from a thread pool of the standard library.
+"""
+from __future__ import annotations
+
+import json
+import os
+import queue
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor, as_completed
+from pathlib import Path
+
+# Starts each message line of a worker: Blender writes its own lines to the same stream before
+# the worker can move them aside (its banner, in a real Blender).
+MARK = "\x1ehandshape-batch "
+STARTUP_TIMEOUT_S = 300.0  # a bpy or Blender start on a loaded machine
+LOG_TAIL = 3  # lines of a dead worker's output quoted in the object's error
+
+
+def launcher(module, call):
+    """The command that runs `module.call` of this package in a new bpy process: the Python of
+    this bpy module, or this Blender binary in the background."""
+    package = __package__
+    root = str(Path(__file__).resolve().parents[1])
+    code = f"import sys; sys.path.insert(0, {root!r}); import {package}.{module} as m; m.{call}"
+    bpy = sys.modules.get("bpy")
+    binary = bpy.app.binary_path if bpy is not None else ""
+    if not binary:
+        return [sys.executable, "-c", code]
+    # An installed extension (bl_ext.*) loads with the user's preferences; a checkout without them.
+    startup = [] if package.startswith("bl_ext.") else ["--factory-startup"]
+    return [binary, "-b", *startup, "--python-expr", code]
+
+
+def worker_command():
+    return launcher("worker", "main()")
+
+
+def signal_name(returncode):
+    try:
+        return signal.Signals(-returncode).name
+    except ValueError:
+        return f"signal {-returncode}"
+
+
+def last_lines(text, count=LOG_TAIL):
+    """The last lines of a process's output, for a one-line error."""
+    return " | ".join([s.strip() for s in text.splitlines() if s.strip()][-count:])
+
+
+class Worker:
+    """One worker process; `run` grasps one object in it and returns its messages and an error."""
+
+    def __init__(self, command=None):
+        self.command = command or worker_command()
+        self.process = None
+        self.log = None
+        self.log_start = 0
+        self.messages = queue.Queue()
+
+    def _start(self):
+        self.log = tempfile.NamedTemporaryFile("w+", prefix="handshape-worker-", suffix=".log", delete=False)
+        self.process = subprocess.Popen(self.command, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                        stderr=self.log, text=True, bufsize=1, start_new_session=True)
+        self.messages = queue.Queue()
+        threading.Thread(target=self._read, args=(self.process.stdout, self.messages), daemon=True).start()
+        # bpy's start-up is no object's time: --timeout counts from the worker's first message.
+        try:
+            ready = self.messages.get(timeout=STARTUP_TIMEOUT_S)
+        except queue.Empty:
+            ready = None
+        if ready is None:
+            raise RuntimeError(f"a batch worker could not start ({' '.join(self.command)}): {self._tail()}")
+
+    def _read(self, stream, messages):
+        for line in stream:
+            at = line.find(MARK)
+            if at >= 0:
+                messages.put(json.loads(line[at + len(MARK):]))
+        messages.put(None)  # the worker is gone
+
+    def _tail(self):
+        self.log.flush()
+        with open(self.log.name, "rb") as log:
+            log.seek(self.log_start)  # this object's output only
+            text = log.read().decode(errors="replace")
+        return last_lines(text)
+
+    def _stop(self, why):
+        """End the worker after a timeout or its death; the reason for the object's line."""
+        try:
+            os.killpg(self.process.pid, signal.SIGKILL)  # the worker and the preview it may be rendering
+        except ProcessLookupError:
+            pass  # already gone, and its group with it
+        returncode = self.process.wait()
+        if why is None:
+            why = f"Blender crashed on this object ({signal_name(returncode)})" if returncode < 0 else \
+                f"the worker process exited with status {returncode} on this object"
+            tail = self._tail()
+            why += f": {tail}" if tail else ""
+        self.close()
+        return why
+
+    def run(self, task, timeout=None):
+        """(messages, error or None) of one object; a new process when the last one died."""
+        if self.process is None:
+            self._start()
+        self.log.flush()
+        self.log_start = os.path.getsize(self.log.name)
+        try:
+            self.process.stdin.write(json.dumps(task) + "\n")
+            self.process.stdin.flush()
+        except BrokenPipeError:
+            return [], self._stop(None)
+        out = []
+        deadline = None if timeout is None else timeout + time.monotonic()
+        while True:
+            try:
+                message = self.messages.get(timeout=None if deadline is None else max(deadline - time.monotonic(), 0.0))
+            except queue.Empty:
+                return out, self._stop(f"timed out after {timeout:g} s")
+            if message is None:
+                return out, self._stop(None)
+            if message.get("done"):
+                return out, message.get("error")
+            out.append(message)
+
+    def close(self):
+        if self.process is not None:
+            if self.process.poll() is None:
+                self.process.stdin.close()  # the worker leaves at the end of its input
+                try:
+                    self.process.wait(timeout=60)
+                except subprocess.TimeoutExpired:
+                    self.process.kill()
+                    self.process.wait()
+            self.process = None
+        if self.log is not None:
+            self.log.close()
+            os.unlink(self.log.name)
+            self.log = None
+
+
+def lines_of(task, messages, error):
+    """The object's JSON lines: what its worker reported, each preview on its grasp's first
+    rank, and an error line for every grasp type the worker did not finish."""
+    lines, previews = [], {}
+    for message in messages:
+        if "lines" in message:
+            lines.extend(message["lines"])
+        else:
+            previews[message["grasp"]] = message
+    finished = {line["grasp"] for line in lines}
+    for line in lines:
+        if task["outputs"].get(line["grasp"], {}).get("preview") and line.get("rank", 1) == 1:
+            message = previews.get(line["grasp"], {"preview_error": error or "no preview was made"})
+            line.update({k: v for k, v in message.items() if k in ("preview", "preview_error")})
+            if "seconds" in message:
+                line.setdefault("times", {})["preview"] = message["seconds"]
+    for grasp in task["types"]:
+        if grasp not in finished:
+            lines.append({"input": task["input"], "grasp": grasp, "valid": False,
+                          "error": error or "the worker stopped before this grasp type"})
+    return lines
+
+
+def grasp_with(worker, task, timeout):
+    messages, error = worker.run(task, timeout)
+    return lines_of(task, messages, error)
+
+
+def run_local(tasks, jobs, timeout):
+    """Yield (task, lines) as objects finish, on `jobs` worker processes of this machine."""
+    workers = threading.local()
+    started = []
+    lock = threading.Lock()
+
+    def work(task):
+        if not hasattr(workers, "worker"):
+            workers.worker = Worker()
+            with lock:
+                started.append(workers.worker)
+        return grasp_with(workers.worker, task, timeout)
+
+    try:
+        with ThreadPoolExecutor(max_workers=jobs) as pool:
+            futures = {pool.submit(work, task): task for task in tasks}
+            for future in as_completed(futures):
+                yield futures[future], future.result()
+    finally:
+        for worker in started:
+            worker.close()
