@@ -6,7 +6,7 @@
 
 Venvs live in .venv-bpy42 (bpy 4.2 LTS, numpy<2, no scipy: the packaging test installs the
 built extension there and takes scipy from its bundled wheel; the other tests get scipy
-from .venv-bpy42/extras) and .venv-bpy50 (bpy 5.0.1, scipy). The real Blender 4.3 runs
+from .venv-bpy42/extras) and .venv-bpy50 (bpy 5.0.1, scipy, Dask's distributed). The real Blender 4.3 runs
 in the chroot of ../shared/tools/real-blender.sh when it is available.
 """
 from __future__ import annotations
@@ -26,7 +26,8 @@ TEST_TOOLS = ["pytest==8.3.*", "hypothesis==6.*"]
 SCIPY = "scipy==1.15.3"
 VENVS = {
     "bpy42": {"packages": ["bpy==4.2.*", "numpy<2"] + TEST_TOOLS, "extras": [SCIPY]},
-    "bpy50": {"packages": ["bpy==5.0.1", SCIPY] + TEST_TOOLS, "extras": []},
+    # Dask's distributed: the tests of `--scheduler` (the add-on imports it only for that option).
+    "bpy50": {"packages": ["bpy==5.0.1", SCIPY, "distributed==2026.11.0"] + TEST_TOOLS, "extras": []},
 }
 REAL_BLENDER_CANDIDATES = [ROOT.parent / "shared/tools/real-blender.sh", Path("/work/shared/tools/real-blender.sh")]
 

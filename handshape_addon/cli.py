@@ -7,7 +7,7 @@
 
 --input is a .blend (with --object, the mesh to grasp; its scene's hand, or a new one), a mesh
 file (.obj, .stl, .ply, .glb, .gltf) or a folder of them. Each object is grasped in a worker
-process (pool.py), so a crash or a hang
+process (pool.py; the tasks of a Dask cluster with --scheduler, dask_pool.py), so a crash or a hang
 costs that object's line only; each line is appended to --json the moment its object is done.
 The exit status is non-zero when an input could not be read or an object failed. This module
 parses, makes the tasks, writes the lines and the summary; it never imports bpy.
@@ -73,6 +73,8 @@ def parser():
     g.add_argument("--resume", action="store_true", help="skip the objects and types --json already holds")
     g.add_argument("--timeout", type=float, help="seconds an object may take before it is stopped")
     g.add_argument("--jobs", type=int, default=1, help="worker processes on this machine (default 1)")
+    g.add_argument("--scheduler", metavar="ADDRESS",
+                   help="send the objects to this Dask scheduler (tcp://host:8786) instead of --jobs; needs distributed")
     return p
 
 
@@ -147,8 +149,12 @@ class Output:
             self.file.close()
 
 
-def _run(args, tasks):
-    return pool.run_local(tasks, max(args.jobs, 1), args.timeout)
+def _engine(args):
+    """What runs the tasks: worker processes here, or a Dask cluster (raises ImportError without Dask)."""
+    if args.scheduler:
+        from . import dask_pool  # Dask is optional: only a batch sent to a cluster needs it
+        return lambda tasks: dask_pool.run(tasks, args.scheduler, args.timeout)
+    return lambda tasks: pool.run_local(tasks, max(args.jobs, 1), args.timeout)
 
 
 def _summary(counts, objects, skipped, seconds):
@@ -175,6 +181,12 @@ def command(argv):
     if not source.exists():
         print(f"handshape: {source} does not exist", file=sys.stderr)
         return 1
+    try:
+        engine = _engine(args)
+    except ImportError as exc:
+        print(f"handshape: --scheduler needs Dask's distributed package ({exc}): pip install distributed",
+              file=sys.stderr)
+        return 2
     done = finished_lines(args.json) if args.resume and args.json else set()
     tasks = tasks_of(args, source, done)
     skipped = len(tasks_of(args, source)) - len(tasks)
@@ -183,7 +195,7 @@ def command(argv):
     progress = meter.Meter(len(tasks))
     start = time.monotonic()
     try:
-        for _, lines in _run(args, tasks):
+        for _, lines in engine(tasks):
             output.write(lines)
             _count(counts, lines)
             progress.update(any(line.get("error") for line in lines))

@@ -10,6 +10,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from collections import Counter
 from pathlib import Path
@@ -179,3 +180,30 @@ def test_previews_and_why_one_is_missing(tmp_path):
         assert line["preview"] == str(tmp_path / "png" / f"m00_{kind}.png") and line["times"]["preview"] > 0
         assert Path(line["preview"]).stat().st_size > 10000
         assert lines[("broken.ply", kind.upper())]["preview_error"] == "no valid grasp to show"
+
+
+def test_dask_cluster_with_a_worker_killed_half_way(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    inputs = write_mixed(tmp_path / "in", 8)
+    out = tmp_path / "out.jsonl"
+    killed = []
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+            distributed.Client(cluster) as client:
+        victim = next(iter(client.run(os.getpid).values()))
+
+        def kill_a_worker_half_way():
+            deadline = time.monotonic() + 600
+            while time.monotonic() < deadline and (not out.exists() or len(out.read_text().splitlines()) < 3):
+                time.sleep(0.1)
+            os.kill(victim, signal.SIGKILL)  # the Dask worker process (its nanny starts another)
+            killed.append(len(out.read_text().splitlines()))
+
+        killer = threading.Thread(target=kill_a_worker_half_way, daemon=True)
+        killer.start()
+        status = grasp("--input", tmp_path / "in", "--fit", "8cm", "--scheduler", cluster.scheduler_address,
+                       "--json", out)
+        killer.join(timeout=5)
+    assert killed and killed[0] < len(inputs)  # the kill came before the end
+    lines = read_lines(out)
+    assert Counter(line["input"] for line in lines) == Counter(str(p) for p in inputs)  # each exactly once
+    assert status == 0 and all(line["valid"] for line in lines)
