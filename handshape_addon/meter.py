@@ -25,18 +25,12 @@ class Meter:
         self.last_plain = self.start
         self.terminal = self.stream.isatty()
 
-    @property
-    def elapsed(self):
-        return self.clock() - self.start
-
-    def rate(self):
-        return self.done / self.elapsed if self.elapsed > 0 else 0.0
-
-    def text(self):
-        rate = self.rate()
+    def text(self, now):
+        elapsed = now - self.start
+        rate = self.done / elapsed if elapsed > 0 else 0.0
         left = (self.total - self.done) / rate if rate > 0 else None
         return (f"{self.done}/{self.total} objects, {self.failed} failed, {rate:.2f} objects/s, "
-                f"{_duration(self.elapsed)} elapsed, {_duration(left) + ' left' if left is not None else 'time left ?'}")
+                f"{_duration(elapsed)} elapsed, {_duration(left) + ' left' if left is not None else 'time left ?'}")
 
     def update(self, failed):
         """One more object finished (`failed`: it has an error line)."""
@@ -45,11 +39,11 @@ class Meter:
         now = self.clock()
         if self.terminal:
             filled = BAR_WIDTH * self.done // max(self.total, 1)
-            self.stream.write(f"\r|{'#' * filled}{'.' * (BAR_WIDTH - filled)}| {self.text()}\x1b[K")
+            self.stream.write(f"\r|{'#' * filled}{'.' * (BAR_WIDTH - filled)}| {self.text(now)}\x1b[K")
             self.stream.flush()
         elif now - self.last_plain >= PLAIN_EVERY_S or self.done == self.total:
             self.last_plain = now
-            self.stream.write(f"handshape: {self.text()}\n")
+            self.stream.write(f"handshape: {self.text(now)}\n")
             self.stream.flush()
 
     def close(self):
