@@ -6,7 +6,7 @@ object split into load, plan, write and preview, and the memory of a worker.
 
 Makes `--objects` meshes of about 5k triangles (ellipsoids and rounded boxes, as OBJ, STL and
 PLY, from 3 cm to 2 m, fitted to 6-9 cm), grasps them with `--jobs 1` and `--jobs 2` (PINCH, no
-previews), then `--previews` of them with previews. A worker's memory is the largest peak
+previews; a .blend written per object), then `--previews` of them with previews. A worker's memory is the largest peak
 resident size among this process's finished children (the workers and preview processes).
 Not a test: nothing here passes or fails; on a machine shared with other work, say so beside
 the figures.
@@ -39,6 +39,18 @@ SIZES = (0.03, 0.3, 2.0, 0.1)
 def make_meshes(folder, count):
     """`count` meshes of 5120 triangles (an icosphere of 4 subdivisions, stretched or squared)."""
     folder.mkdir(parents=True, exist_ok=True)
+    sys.stdout.flush()
+    saved, devnull = os.dup(1), os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, 1)  # the exporters' chatter would bury the table
+    try:
+        _export_meshes(folder, count)
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(devnull)
+
+
+def _export_meshes(folder, count):
     exporters = {".obj": bpy.ops.wm.obj_export, ".stl": bpy.ops.wm.stl_export, ".ply": bpy.ops.wm.ply_export}
     for k in range(count):
         bpy.ops.wm.read_homefile(use_empty=True)
@@ -56,7 +68,7 @@ def make_meshes(folder, count):
 def run(folder, jobs, out, extra=()):
     start = time.perf_counter()
     status = cli.command(["grasp", "--input", str(folder), "--fit", "6-9cm", "--jobs", str(jobs), "--json", str(out),
-                          *map(str, extra)])
+                          "--output", str(out.with_suffix("")), *map(str, extra)])
     seconds = time.perf_counter() - start
     lines = [json.loads(line) for line in out.read_text().splitlines()]
     stages = {stage: statistics.median(line["times"][stage] for line in lines if stage in line.get("times", {}))
