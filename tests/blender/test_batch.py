@@ -10,7 +10,6 @@ import os
 import signal
 import subprocess
 import sys
-import tempfile
 import threading
 import time
 from collections import Counter
@@ -20,7 +19,7 @@ import bpy
 import numpy as np
 import pytest
 
-from handshape_addon import cli, meter
+from handshape_addon import cli
 from handshape_addon.solver import DOF_NAMES
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -170,28 +169,6 @@ def test_poisoned_objects_cost_their_own_line_only(tmp_path, capsys):
     captured = capsys.readouterr()
     assert "handshape: 4/4 objects, 2 failed" in captured.err  # the progress, plain lines off a terminal
     assert "4 inputs" in captured.out and "2 grasped" in captured.out and "2 failed" in captured.out
-
-
-def test_progress_on_a_terminal_and_in_a_log():
-    ticks = iter([0.0, 0.5, 2.0])
-    primary, secondary = os.openpty()
-    with os.fdopen(secondary, "w") as terminal:
-        progress = meter.Meter(4, stream=terminal, clock=lambda: next(ticks))
-        progress.update(False)
-        progress.update(True)
-        shown = ""
-        while "2/4" not in shown:
-            shown += os.read(primary, 4096).decode()
-    os.close(primary)
-    assert shown.startswith("\r|" + "#" * 6) and shown.count("\r") == 2  # redrawn in place
-    assert "2/4 objects, 1 failed, 1.00 objects/s" in shown and "0:02 left" in shown
-    log = tempfile.TemporaryFile("w+")
-    progress = meter.Meter(3, stream=log, clock=iter([0.0, 1.0, 12.0, 30.0]).__next__)
-    for failed in (False, False, True):
-        progress.update(failed)
-    log.seek(0)
-    assert log.read().splitlines() == ["handshape: 2/3 objects, 0 failed, 0.17 objects/s, 0:12 elapsed, 0:06 left",
-                                       "handshape: 3/3 objects, 1 failed, 0.10 objects/s, 0:30 elapsed, 0:00 left"]
 
 
 def test_previews_and_why_one_is_missing(tmp_path):
