@@ -118,20 +118,18 @@ def _grasp(hand, target, grasp, task):
 
 
 def grasp_one(path, grasp, task, output):
-    """Grasp one input with one grasp type: the records of its ranks, the hand and the target
-    (None when the input could not be read) and the times of each stage."""
+    """Grasp one input with one grasp type: the records of its ranks and the times of each stage."""
     times = {}
     start = time.perf_counter()
     base = {"input": str(path), "grasp": grasp}
     target, error = _load(path, task.get("object"))
     if error:
-        return [dict(base, valid=False, error=error, unreadable=True)], None, None, {"load": time.perf_counter() - start}
+        return [dict(base, valid=False, error=error, unreadable=True)], {"load": time.perf_counter() - start}
     base.update(object=target.name, scale=1.0)
     if task.get("fit"):
         base["scale"] = _fit(target, fit_size(task["fit"], task.get("seed", 0), path))
     times["load"] = time.perf_counter() - start
     start = time.perf_counter()
-    hand = None
     try:
         hand = _hand_for(target)
         bpy.context.scene.handshape.target = target
@@ -146,7 +144,7 @@ def grasp_one(path, grasp, task, output):
         base["blend"] = str(output)
     times["write"] = time.perf_counter() - start
     base["time"] = times["plan"]
-    return [dict(base, **body) for body in bodies], hand, target, times
+    return [dict(base, **body) for body in bodies], times
 
 
 def run_task(task):
@@ -157,14 +155,14 @@ def run_task(task):
     digest = file_hash(path) if path.is_file() else None
     for grasp in task["types"]:
         outputs = task["outputs"].get(grasp, {})
-        lines, hand, target, times = grasp_one(path, grasp, task, outputs.get("blend"))
+        lines, times = grasp_one(path, grasp, task, outputs.get("blend"))
         for line in lines:
             line.update(hash=digest, times=times)
         yield {"lines": lines}
         preview = outputs.get("preview")
         if not preview:
             continue
-        if hand is None or not lines[0].get("valid"):
+        if not lines[0].get("valid"):
             yield {"grasp": grasp, "preview_error": "no valid grasp to show"}
             continue
         yield dict(_preview(task, outputs.get("blend"), preview), grasp=grasp)
