@@ -1,4 +1,4 @@
-"""Batches at data-set scale (issue 13): a folder of mixed meshes in several formats and
+"""Batches at data-set scale (issue 13): a folder of 30 mixed meshes in several formats and
 scales, fitted to a size, grasped by worker processes; the same grasps with one or two
 workers; a batch killed half-way and resumed; poisoned objects (one that aborts Blender, one
 whose read never ends) that cost only their own line."""
@@ -97,8 +97,8 @@ def _check_sphere_line(line, path):
 
 
 def test_mixed_folder_two_workers_give_the_grasps_of_one(tmp_path):
-    inputs = write_mixed(tmp_path / "in", 8)
-    (tmp_path / "in" / "broken.ply").write_text("ply\nnot really\n")
+    inputs = write_mixed(tmp_path / "in", 29)
+    (tmp_path / "in" / "broken.ply").write_text("ply\nnot really\n")  # the 30th
     common = ["--input", tmp_path / "in", "--fit", "6-9cm", "--seed", "7", "--candidates", "2"]
     assert grasp(*common, "--jobs", "1", "--json", tmp_path / "one.jsonl") == 1  # broken.ply is unreadable
     assert grasp(*common, "--jobs", "2", "--json", tmp_path / "two.jsonl") == 1
@@ -117,7 +117,7 @@ def test_mixed_folder_two_workers_give_the_grasps_of_one(tmp_path):
             assert line["angles"] == pytest.approx(other["angles"], abs=1e-6)
             assert np.allclose(line["wrist"], other["wrist"], atol=1e-6)
     valid = [line for line in one if line.get("valid") and line["rank"] == 1]
-    assert len(valid) >= 6
+    assert len(valid) >= 25
     assert {line["rank"] for line in one if "angles" in line} == {1, 2}
     broken = next(line for line in one if line["input"].endswith("broken.ply"))
     assert broken["unreadable"] and "cannot read" in broken["error"]
