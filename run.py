@@ -6,7 +6,7 @@
 
 Venvs live in .venv-bpy42 (bpy 4.2 LTS, numpy<2, no scipy: the packaging test installs the
 built extension there and takes scipy from its bundled wheel; the other tests get scipy
-from .venv-bpy42/extras) and .venv-bpy50 (bpy 5.0.1, scipy). The real Blender 4.3 runs
+from .venv-bpy42/extras) and .venv-bpy50 (bpy 5.0.1, scipy, Dask's distributed). The real Blender 4.3 runs
 in the chroot of ../shared/tools/real-blender.sh when it is available.
 """
 from __future__ import annotations
@@ -26,7 +26,8 @@ TEST_TOOLS = ["pytest==8.3.*", "hypothesis==6.*"]
 SCIPY = "scipy==1.15.3"
 VENVS = {
     "bpy42": {"packages": ["bpy==4.2.*", "numpy<2"] + TEST_TOOLS, "extras": [SCIPY]},
-    "bpy50": {"packages": ["bpy==5.0.1", SCIPY] + TEST_TOOLS, "extras": []},
+    # Dask's distributed: the tests of `--scheduler` (the add-on imports it only for that option).
+    "bpy50": {"packages": ["bpy==5.0.1", SCIPY, "distributed==2026.11.0"] + TEST_TOOLS, "extras": []},
 }
 REAL_BLENDER_CANDIDATES = [ROOT.parent / "shared/tools/real-blender.sh", Path("/work/shared/tools/real-blender.sh")]
 
@@ -126,6 +127,11 @@ def cmd_test(args):
         stage("real Blender 4.3: install the zip, blender -b --command handshape",
               ["bash", script, "run", "blender", "-b", "--factory-startup", "--python-exit-code", "1", "--python",
                "tests/packaging/real_blender_command.py", "--", f"dist/handshape-{version}-linux_x64.zip"])
+        stage("real Blender 4.3 with Mesa's EGL: a batch renders its previews headless",
+              ["bash", script, "run", "blender", "-b", "--factory-startup", "--python-exit-code", "1", "--python",
+               "tests/packaging/real_blender_batch.py", "--", "egl"])
+        stage("real Blender 4.3 without libEGL: each preview aborts, the batch keeps every grasp's line",
+              ["bash", "tests/packaging/real_blender_no_egl.sh", script])
         stage("real Blender 4.3 GUI under Xvfb: the sidebar tab draws (screenshot out/sidebar.png)",
               ["bash", "tests/packaging/sidebar_screenshot.sh", script, str(ROOT / "out" / "sidebar.png")])
         stage("real Blender 4.3 GUI under Xvfb: Calculate and Wrap show progress, Esc stops them "
