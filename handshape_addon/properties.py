@@ -103,7 +103,11 @@ class HandshapeCandidate(bpy.types.PropertyGroup):
     approach: FloatVectorProperty(name="Approach", size=3, subtype="DIRECTION")
     standoff: FloatProperty(name="Stand-off", unit="LENGTH")
     u: FloatProperty(name="u", unit="LENGTH", description="Object centre of mass to contact centroid (thesis 4.2)")
-    epsilon: FloatProperty(name="Epsilon", description="Ferrari-Canny L1 grasp quality; nan when not computed")
+    epsilon: FloatProperty(name="Epsilon", description="Ferrari-Canny L1 grasp quality with soft-finger pad contacts; "
+                                                       "nan when not computed")
+    epsilon_hard: FloatProperty(name="Epsilon (Hard Contacts)",
+                                description="The same with hard point contacts, the reference (0 for every pinch); nan "
+                                            "when not computed")
     force_closure: BoolProperty(name="Force Closure")
     antipodal: StringProperty(name="Antipodal", description="Nguyen's two-contact test (yes, no, or n/a)")
     max_gap: FloatProperty(name="Largest Gap", unit="LENGTH")

@@ -128,8 +128,8 @@ class HANDSHAPE_PT_results(HandshapePanel, bpy.types.Panel):
             layout.label(text=hs.result_message, icon="ERROR")
         box = layout.box()
         col = box.column(align=True)
-        col.label(text=f"u {cand.u * 1000:.1f} mm   epsilon {cand.epsilon:.3f}   "
-                       f"force closure {'yes' if cand.force_closure else 'no'}")
+        col.label(text=f"u {cand.u * 1000:.1f} mm   epsilon {cand.epsilon:.3f} (hard contacts {cand.epsilon_hard:.3f})")
+        col.label(text=f"force closure {'yes' if cand.force_closure else 'no'}")
         col.label(text=f"gap {cand.max_gap * 1000:.2f} mm   penetration {cand.max_penetration * 1000:.2f} mm   "
                        f"antipodal {cand.antipodal}")
         col.label(text=f"opposition {max(cand.thumb_opposition, cand.finger_opposition):.1f} deg   "

@@ -38,6 +38,7 @@ def _store_candidate(item, cand, grasp):
     m = cand.metrics
     for name, key in METRICS.items():
         setattr(item, name, m[key])
+    item.epsilon_hard = m.get("epsilon_hard", float("nan"))  # only the scored candidates have one
     item.force_closure = bool(m["force_closure"])
     item.antipodal = _antipodal(m["antipodal"])
 

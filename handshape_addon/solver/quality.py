@@ -22,6 +22,20 @@ mu = 0.3: three contacts 120 degrees apart on a sphere's equator, torque_scale =
       Normalised edges give 0.247 / 0.155 instead; torque_scale = 1 m with a 0.03 m sphere
       gives 0.0086 / 0.0051; polygons turned by half an edge step (22.5 degrees) about
       their normals give 0.267 / 0.155.
+
+Contact models for epsilon (`contact`)
+    HARD  point contacts with Coulomb friction: the reference above. Two of them cannot resist
+          torque about the line between them, so every pinch scores 0.
+    SOFT  soft-finger contacts (GraspIt!: Ciocarlie, Lackner and Allen 2007): a skin pad
+          presses a patch, not a point, and friction over the patch resists torque about the
+          normal up to tau_n <= gamma f_n. Each cone gains two pure-torsion edges
+          (n, +-gamma n), the poles of the elliptic limit surface, so the linearised set is
+          inscribed in the soft-finger cone. The torsional coefficient gamma is a length,
+          that of a Hertzian patch with Coulomb friction over it (Johnson, Contact Mechanics,
+          eq. 7.25): gamma = 3 pi / 16 * mu * a, with the patch radius a = sqrt(2 R d) of a
+          pad of skin radius R = 8 mm (the fingertips' 7.5-9.5 mm at HL 0.19) pressed d = 1 mm
+          (the press of the physics check, SPEC 11): a = 4 mm, gamma = 0.74 mm at mu = 0.5.
+          The default: the planner's contacts are all skin pads.
 """
 from __future__ import annotations
 
@@ -36,6 +50,19 @@ _SHORT_PROJECTION = 1e-6
 # Principal spreads of the contacts closer than this fraction of the largest are equal: their
 # axes are not unique.
 _DEGENERATE_RTOL = 1e-6
+CONTACT_MODELS = ("SOFT", "HARD")
+PAD_PATCH_RADIUS = float(np.sqrt(2 * 0.008 * 0.001))  # metres, see SOFT above
+
+
+def torsional_coefficient(mu, patch_radius=PAD_PATCH_RADIUS) -> float:
+    """gamma (metres): the largest torque about the normal per unit normal force of a pad."""
+    return 3.0 * np.pi / 16.0 * mu * patch_radius
+
+
+def _torsion_for(contact, mu):
+    if contact not in CONTACT_MODELS:
+        raise ValueError(f"unknown contact model {contact!r}: use {' or '.join(CONTACT_MODELS)}")
+    return torsional_coefficient(mu) if contact == "SOFT" else 0.0
 
 
 def _points(points):
@@ -127,8 +154,10 @@ def _grasp_fixed_references(points, normals, centre_of_mass):
     return np.where((sin_to_flattest < 0.5)[:, None], broadest, flattest)
 
 
-def primitive_wrenches(points, normals, centre_of_mass, torque_scale, mu, edges=8):
-    """Wrenches (N * edges, 6) = (f, (p - com) x f / torque_scale), contact-major order.
+def primitive_wrenches(points, normals, centre_of_mass, torque_scale, mu, edges=8, torsion=0.0):
+    """Wrenches (N * edges, 6) = (f, (p - com) x f / torque_scale), contact-major order; with a
+    torsional coefficient `torsion` (metres, soft fingers), two more per contact after those:
+    (n, ((p - com) x n +- torsion n) / torque_scale).
 
     The cone polygons are oriented by the contact set's principal axes, so the wrenches
     rotate with the grasp (see _grasp_fixed_references).
@@ -137,11 +166,16 @@ def primitive_wrenches(points, normals, centre_of_mass, torque_scale, mu, edges=
     forces = friction_cone_edges(normals, mu, edges, _grasp_fixed_references(points, normals, centre_of_mass))
     arms = points - np.asarray(centre_of_mass, float)
     torques = np.cross(arms[:, None, :], forces) / torque_scale
-    return np.concatenate([forces, torques], axis=-1).reshape(-1, 6)
+    wrenches = np.concatenate([forces, torques], axis=-1).reshape(-1, 6)
+    if torsion <= 0.0:
+        return wrenches
+    spin = np.cross(arms, normals)[:, None, :] + np.array([1.0, -1.0])[None, :, None] * torsion * normals[:, None, :]
+    twists = np.concatenate([np.repeat(normals[:, None, :], 2, axis=1), spin / torque_scale], axis=-1)
+    return np.concatenate([wrenches, twists.reshape(-1, 6)])
 
 
-def epsilon(points, normals, centre_of_mass, torque_scale, mu=0.5, edges=8) -> float:
-    """Ferrari-Canny L1 epsilon of the contacts, signed.
+def epsilon(points, normals, centre_of_mass, torque_scale, mu=0.5, edges=8, contact="HARD") -> float:
+    """Ferrari-Canny L1 epsilon of the contacts, signed, for a contact model (HARD or SOFT).
 
     With the hull's facets written n_k . w + b_k <= 0 (unit n_k), the left side at the
     origin is b_k, so epsilon = -max_k b_k:
@@ -152,16 +186,17 @@ def epsilon(points, normals, centre_of_mass, torque_scale, mu=0.5, edges=8) -> f
     line through them; frictionless contacts) has a hull without interior, so no wrench
     ball fits: 0.0 when the origin is in that flat hull (an antipodal pair), and otherwise
     the same signed measure taken in the span of the wrenches, < 0. A hull qhull cannot
-    build gives 0.0.
+    build gives 0.0. Soft contacts add torsion: two of them then span all six dimensions.
     """
-    wrenches = primitive_wrenches(points, normals, centre_of_mass, torque_scale, mu, edges)
+    wrenches = primitive_wrenches(points, normals, centre_of_mass, torque_scale, mu, edges, _torsion_for(contact, mu))
     if len(wrenches) < 7:  # a 6-D hull needs at least seven vertices
         return 0.0
     _, singular, axes = np.linalg.svd(wrenches, full_matrices=False)
     rank = int(np.sum(singular > _WRENCH_RANK_RTOL * singular[0]))
     if rank == 6:
         return _signed_depth(wrenches)
-    if rank == 5 and _strictly_antipodal(_points(points), _unit_normals(normals), wrenches[:, :3].reshape(-1, edges, 3)):
+    cones = wrenches[:len(_points(points)) * edges, :3].reshape(-1, edges, 3)
+    if rank == 5 and _strictly_antipodal(_points(points), _unit_normals(normals), cones):
         # The origin is then inside the flat hull (depth > 0), so the answer is 0.0 without it.
         return 0.0
     return min(0.0, _signed_depth(wrenches @ axes[:rank].T))
@@ -215,9 +250,9 @@ def _force_closure_from(epsilon_value: float) -> bool:
     return epsilon_value > FORCE_CLOSURE_MIN_EPSILON
 
 
-def force_closure(points, normals, centre_of_mass, torque_scale, mu=0.5, edges=8) -> bool:
+def force_closure(points, normals, centre_of_mass, torque_scale, mu=0.5, edges=8, contact="HARD") -> bool:
     """Whether the contacts resist every wrench: epsilon strictly positive."""
-    return _force_closure_from(epsilon(points, normals, centre_of_mass, torque_scale, mu, edges))
+    return _force_closure_from(epsilon(points, normals, centre_of_mass, torque_scale, mu, edges, contact))
 
 
 def _angle(a, b) -> float:
@@ -237,14 +272,17 @@ def antipodal(p1, n1, p2, n2, mu=0.5) -> tuple[bool, float]:
     return margin >= 0.0, margin
 
 
-def grasp_metrics(points, normals, centre_of_mass, torque_scale, mu=0.5) -> dict:
-    """u, epsilon, force_closure, and for exactly two contacts the antipodal test."""
+def grasp_metrics(points, normals, centre_of_mass, torque_scale, mu=0.5, contact="SOFT") -> dict:
+    """u, epsilon (of the `contact` model) and force_closure from it, epsilon_hard (the hard-point
+    reference, whatever the model), and for exactly two contacts the antipodal test."""
     points, normals = _points(points), _unit_normals(normals)
-    eps = epsilon(points, normals, centre_of_mass, torque_scale, mu)
+    hard = epsilon(points, normals, centre_of_mass, torque_scale, mu)
+    eps = hard if contact == "HARD" else epsilon(points, normals, centre_of_mass, torque_scale, mu, contact=contact)
     pair = antipodal(points[0], normals[0], points[1], normals[1], mu) if len(points) == 2 else None
     return {
         "u": centroid_quality(centre_of_mass, points),
         "epsilon": eps,
+        "epsilon_hard": hard,
         "force_closure": _force_closure_from(eps),
         "antipodal": None if pair is None else pair[0],
         "antipodal_margin_deg": None if pair is None else float(np.degrees(pair[1])),

@@ -7,8 +7,9 @@ import pytest
 from scipy.optimize import linprog
 from scipy.spatial.transform import Rotation
 
-from handshape_addon.solver.quality import (antipodal, centroid_quality, epsilon, force_closure,
-                                            friction_cone_edges, grasp_metrics, primitive_wrenches)
+from handshape_addon.solver.quality import (PAD_PATCH_RADIUS, antipodal, centroid_quality, epsilon, force_closure,
+                                            friction_cone_edges, grasp_metrics, primitive_wrenches,
+                                            torsional_coefficient)
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -161,9 +162,9 @@ def test_two_contacts_are_degenerate_but_can_be_antipodal():
     assert epsilon(points, normals, centre, radius) == 0.0
     ok, margin = antipodal(points[0], normals[0], points[1], normals[1], mu=0.5)
     assert ok and margin == pytest.approx(np.arctan(0.5))
-    metrics = grasp_metrics(points, normals, centre, radius, mu=0.5)
-    assert metrics == pytest.approx({"u": 0.0, "epsilon": 0.0, "force_closure": False, "antipodal": True,
-                                     "antipodal_margin_deg": np.degrees(np.arctan(0.5))})
+    metrics = grasp_metrics(points, normals, centre, radius, mu=0.5, contact="HARD")
+    assert metrics == pytest.approx({"u": 0.0, "epsilon": 0.0, "epsilon_hard": 0.0, "force_closure": False,
+                                     "antipodal": True, "antipodal_margin_deg": np.degrees(np.arctan(0.5))})
 
 
 @pytest.mark.parametrize("tilt_deg, expected", [(26.0, True), (27.0, False)])
@@ -178,7 +179,7 @@ def test_antipodal_fails_once_a_normal_tilts_past_the_cone(tilt_deg, expected):
 
 
 def test_grasp_metrics_leaves_antipodal_to_pairs():
-    metrics = grasp_metrics(*equator_grasp(), mu=0.5)
+    metrics = grasp_metrics(*equator_grasp(), mu=0.5, contact="HARD")
     assert metrics["u"] == pytest.approx(0.0, abs=1e-12)
     assert metrics["epsilon"] == pytest.approx(0.276, abs=1e-3)
     assert metrics["force_closure"] is True
@@ -215,3 +216,68 @@ def test_sign_of_epsilon_matches_independent_hull_membership():
 def test_importing_quality_does_not_load_scipy():
     code = "import sys, handshape_addon.solver.quality; assert 'scipy' not in sys.modules"
     subprocess.run([sys.executable, "-c", code], cwd=REPO, check=True)
+
+
+def pinch(radius=0.03, centre=(0.1, -0.2, 0.3)):
+    centre = np.asarray(centre, float)
+    outward = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, -1.0]])
+    return centre + radius * outward, -outward, centre, radius
+
+
+def test_torsional_coefficient_is_that_of_a_hertzian_pad_patch():
+    # A pad of skin radius 8 mm pressed 1 mm: patch radius sqrt(2 R d) = 4 mm; 3 pi / 16 mu a.
+    assert PAD_PATCH_RADIUS == pytest.approx(0.004)
+    assert torsional_coefficient(0.5) == pytest.approx(3 * np.pi / 16 * 0.5 * 0.004)
+
+
+def test_soft_pinch_has_positive_epsilon_bounded_by_its_torsion():
+    points, normals, centre, radius = pinch()
+    assert epsilon(points, normals, centre, radius, contact="HARD") == 0.0
+    soft = epsilon(points, normals, centre, radius, contact="SOFT")
+    # The weakest wrench is the twist about the line between the pads: the hull reaches
+    # 2 gamma / radius along it (two pads), and the L1 ball cannot reach further.
+    assert 0.0 < soft <= 2 * torsional_coefficient(0.5) / radius + 1e-12
+    assert force_closure(points, normals, centre, radius, contact="SOFT")
+    metrics = grasp_metrics(points, normals, centre, radius)
+    assert metrics["epsilon"] == pytest.approx(soft) and metrics["epsilon_hard"] == 0.0
+    assert metrics["force_closure"] is True and metrics["antipodal"] is True
+
+
+def test_soft_pinch_is_zero_without_friction_and_grows_with_it():
+    points, normals, centre, radius = pinch()
+    values = [epsilon(points, normals, centre, radius, mu=mu, contact="SOFT") for mu in (0.0, 0.2, 0.5, 1.0)]
+    assert values[0] <= 1e-12 and values[1] < values[2] < values[3]
+
+
+def test_soft_epsilon_is_at_least_the_hard_one_and_keeps_its_invariances():
+    rng = np.random.default_rng(21)
+    for seed in range(12):
+        points, normals, centre, radius = random_sphere_grasp(rng, rng.integers(2, 6))
+        hard = epsilon(points, normals, centre, radius)
+        soft = epsilon(points, normals, centre, radius, contact="SOFT")
+        if hard >= 0.0:  # inside, epsilon is a distance, and torsion only adds wrenches to the hull
+            assert soft >= hard - 1e-12
+        turn = Rotation.random(random_state=seed).as_matrix()
+        moved = epsilon(points @ turn.T + 1.0, normals @ turn.T, centre @ turn.T + 1.0, radius, contact="SOFT")
+        assert moved == pytest.approx(soft, abs=1e-9)
+
+
+def test_sign_of_soft_epsilon_matches_independent_hull_membership():
+    rng = np.random.default_rng(6)
+    seen = {True: 0, False: 0}
+    for _ in range(24):
+        points, normals, centre, radius = random_sphere_grasp(rng, rng.integers(2, 5))
+        mu = rng.uniform(0.2, 1.0)
+        value = epsilon(points, normals, centre, radius, mu=mu, contact="SOFT")
+        if abs(value) < 1e-6:
+            continue
+        wrenches = primitive_wrenches(points, normals, centre, radius, mu, torsion=torsional_coefficient(mu))
+        assert len(wrenches) == len(points) * 10
+        assert (value > 0.0) == origin_strictly_inside(wrenches)
+        seen[value > 0.0] += 1
+    assert seen[True] >= 3 and seen[False] >= 3
+
+
+def test_unknown_contact_model_is_refused():
+    with pytest.raises(ValueError, match="SOFT or HARD"):
+        epsilon(*equator_grasp(), contact="ROLLING")
