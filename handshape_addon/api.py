@@ -13,11 +13,13 @@ the result through `blender/`; a refusal is a HandshapeError.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import bpy
 import numpy as np
 
+from . import grip
 from .blender import keys, pose, preview, primitives, results, rig, target as targets, transaction
 from .blender.bvh import BVHOverlapQuery
 from .errors import HandshapeError, half_way_message, linked_collection_message, linked_message, object_mode_message
@@ -30,10 +32,11 @@ from .solver.precision import PlanOptions
 __all__ = ["HandshapeError", "PlanOptions", "add_hand", "add_object", "animate", "apply_candidate", "calculate",
            "calculate_steps", "check_hand", "check_local_hand", "clear_target", "get_joint_angles", "get_wrist",
            "model_for", "plan", "plan_steps", "render_preview", "reset_pose", "segments", "set_dip_coupling",
-           "set_joint_angles", "set_wrist", "wrap", "wrap_steps"]
+           "set_joint_angles", "set_wrist", "test_grip", "wrap", "wrap_steps"]
 
 # The closing takes 70 % of a wrap's frame range and each of its 15 joints needs a frame of its own.
 WRAP_MIN_FRAMES = 22
+HOLD_SIMULATED = 3  # the HOLD ranking simulates this many of the best candidates by epsilon
 
 
 def _context(context):
@@ -262,9 +265,15 @@ def plan_steps(hand, target, grasp="PINCH", friction=0.5, ranking="EPSILON", kee
         surface = yield from progress.scaled(targets.surface_steps(
             hand, target, check_size=lambda extents: precision.check_size(model, options.grasp, extents)),
             0.0, 0.3)  # reading a big mesh can take longer than planning on it
-        return (yield from progress.scaled(precision.plan_steps(model, surface, options), 0.3, 1.0))
+        hold = options.ranking == "HOLD"  # the solver ranks by epsilon, the physics check after it
+        solve = precision.plan_steps(model, surface, replace(options, ranking="EPSILON") if hold else options)
+        result = yield from progress.scaled(solve, 0.3, 0.9 if hold else 1.0)
     except PlanningError as exc:
         raise HandshapeError(f"Cannot grasp '{target.name}': {exc}") from None
+    if hold:
+        yield 0.9, "testing the grips"
+        grip.rank_by_hold(hand, target, model, result, options.friction, HOLD_SIMULATED)
+    return result
 
 
 def apply_candidate(hand, index=None):
@@ -409,6 +418,15 @@ def wrap_steps(hand, target, approach="PALM_NORMAL", direction=(0.0, 0.0, -1.0),
         results.store_wrap(hand, target, result)
         context.scene.frame_set(frame_end)
     return result
+
+
+def test_grip(hand, target, friction=None, key_motion=False, context=None) -> grip.hold.HoldResult:
+    """Simulate the hand's current pose holding `target` in Blender's rigid body world (SPEC 11):
+    `.holds`, `.directions` [(displacement m, rotation deg)] along +x, -x, +y, -y, +z, -z. Friction
+    None is the scene's. Stored with the active candidate when the hand is posed as it, else
+    with the wrap of `target`; `key_motion` keys the six drops on `target` after the frame."""
+    _check_grasp_inputs(hand, target)
+    return grip.check_grip(hand, target, friction, key_motion, _context(context))
 
 
 # -- previews ---------------------------------------------------------------------------------

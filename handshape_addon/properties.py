@@ -25,6 +25,8 @@ GRASP_ITEMS = (
 )
 RANKING_ITEMS = (
     ("EPSILON", "Epsilon", "Valid grasps first, then the Ferrari-Canny epsilon, then u"),
+    ("HOLD", "Hold", "Valid grasps first, then those that hold in the most directions in the physics check (the "
+                     "best three by epsilon are simulated), then epsilon, then u"),
     ("CENTROID", "Centroid", "The thesis ranking: valid first, then u (contact centroid to centre of mass)"),
 )
 APPROACH_ITEMS = (
@@ -92,6 +94,17 @@ class HandshapeContact(bpy.types.PropertyGroup):
     gap: FloatProperty(name="Gap", unit="LENGTH", description="Skin to surface; negative is penetration")
 
 
+class HandshapeHold(bpy.types.PropertyGroup):
+    """A Test Grip result (SPEC 11), per gravity direction +x, -x, +y, -y, +z, -z."""
+    tested: BoolProperty(name="Tested", description="The physics check has run on this grasp")
+    holds: BoolProperty(name="Holds", description="The object stayed in all six directions")
+    held: IntProperty(name="Directions Held", min=0, max=6)
+    friction: FloatProperty(name="Friction", description="The friction it was simulated with")
+    shift: FloatVectorProperty(name="Displacement", size=6, unit="LENGTH",
+                               description="How far the object's centre of mass moved, per direction")
+    turn: FloatVectorProperty(name="Rotation", size=6, description="How far the object turned, degrees, per direction")
+
+
 class HandshapeCandidate(bpy.types.PropertyGroup):
     grasp: StringProperty(name="Grasp")
     valid: BoolProperty(name="Valid")
@@ -117,6 +130,7 @@ class HandshapeCandidate(bpy.types.PropertyGroup):
     finger_opposition: FloatProperty(name="Finger Opposition", description="Degrees")
     thesis_error: FloatProperty(name="Thesis Opposition Error", description="Millimetres (thesis 4.3)")
     contacts: CollectionProperty(type=HandshapeContact)
+    hold: PointerProperty(type=HandshapeHold)
 
 
 class HandshapeObjectSettings(bpy.types.PropertyGroup):
@@ -140,9 +154,10 @@ class HandshapeObjectSettings(bpy.types.PropertyGroup):
     wrap_ratio: FloatProperty(name="Contact Ratio", description="Touching phalanges of the 14", subtype="FACTOR")
     wrap_penetration: FloatProperty(name="Largest Penetration", unit="LENGTH")
     wrap_message: StringProperty(name="Wrap Warnings")
+    wrap_hold: PointerProperty(type=HandshapeHold)
 
 
-classes = (HandshapeContact, HandshapeCandidate, HandshapeSceneSettings, HandshapeObjectSettings)
+classes = (HandshapeContact, HandshapeHold, HandshapeCandidate, HandshapeSceneSettings, HandshapeObjectSettings)
 _register_classes, _unregister_classes = bpy.utils.register_classes_factory(classes)
 
 

@@ -5,7 +5,24 @@ import bpy
 
 from .api import WRAP_MIN_FRAMES
 from .blender import rig
+from .operators.physics import direction_figures
 from .solver import DOF_NAMES
+
+
+def _grip_box(layout, settings, stored):
+    """The Test Grip button and, once it has run, its figures per direction."""
+    box = layout.box()
+    row = box.row(align=True)
+    op = row.operator("handshape.test_grip", icon="PHYSICS")
+    op.friction = settings.friction
+    if not stored.tested:
+        return
+    col = box.column(align=True)
+    col.label(text=f"{'Holds' if stored.holds else 'Slips'}: {stored.held} of 6 directions at friction "
+                   f"{stored.friction:g}", icon="CHECKMARK" if stored.holds else "ERROR")
+    figures = direction_figures(stored.shift, stored.turn)
+    for chunk in range(0, 6, 2):
+        col.label(text="   ".join(figures[chunk:chunk + 2]))
 
 
 class HandshapePanel:
@@ -102,6 +119,7 @@ class HANDSHAPE_PT_wrap_results(HandshapePanel, bpy.types.Panel):
             col.label(text=", ".join(hs.wrap_contacts.split(", ")[chunk:chunk + 3]))
         if hs.wrap_message:
             col.label(text=hs.wrap_message, icon="ERROR")
+        _grip_box(self.layout, context.scene.handshape, hs.wrap_hold)
 
 
 class HANDSHAPE_PT_results(HandshapePanel, bpy.types.Panel):
@@ -136,6 +154,7 @@ class HANDSHAPE_PT_results(HandshapePanel, bpy.types.Panel):
                        f"thesis error {cand.thesis_error:.1f} mm")
         wrist = cand.wrist
         col.label(text=f"wrist ({wrist[3] * 1000:.0f}, {wrist[7] * 1000:.0f}, {wrist[11] * 1000:.0f}) mm")
+        _grip_box(layout, context.scene.handshape, cand.hold)
         angles = dict(zip(DOF_NAMES, cand.angles))
         for c in cand.contacts:
             box = layout.box()

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 from mathutils import Vector
 
-from ..solver import rig_layout
+from ..solver import DOF_NAMES, rig_layout
 from . import pose
 
 # HandshapeCandidate property <- GraspCandidate.metrics key, stored as they are.
@@ -41,6 +41,8 @@ def _store_candidate(item, cand, grasp):
     item.epsilon_hard = m.get("epsilon_hard", float("nan"))  # only the scored candidates have one
     item.force_closure = bool(m["force_closure"])
     item.antipodal = _antipodal(m["antipodal"])
+    if "hold" in m:  # simulated by the HOLD ranking
+        _store_hold(item.hold, m["hold"])
 
 
 def _store_contacts(item, contacts, side, hand_matrix, target_inverse):
@@ -90,3 +92,34 @@ def store_wrap(hand, target, result):
     hs.wrap_ratio = result.contact_ratio
     hs.wrap_penetration = result.max_penetration
     hs.wrap_message = "; ".join(result.warnings)
+    hs.wrap_hold.tested = False  # a new wrap has not been tested yet
+
+
+def _store_hold(item, result):
+    item.tested, item.holds, item.held, item.friction = True, result.holds, result.held_count, result.friction
+    item.shift = [float(d[0]) for d in result.directions]
+    item.turn = [float(d[1]) for d in result.directions]
+
+
+def _posed_as(hand, item, tolerance=1e-4):
+    """Whether the hand's evaluated pose is that of a stored candidate (radians, metres)."""
+    now = pose.angles(hand)
+    angles = np.radians([now[d] for d in DOF_NAMES])
+    wrist = np.array(pose.wrist(hand)).ravel()
+    return bool(np.abs(angles - np.array(item.angles)).max() < tolerance
+                and np.abs(wrist - np.array(item.wrist)).max() < tolerance)
+
+
+def store_hold(hand, target, result):
+    """Keep a Test Grip result with the active candidate if the hand is posed as it and it
+    grasps `target`, else with the wrap of `target`; returns where ("candidate", "wrap") or None."""
+    hs = hand.handshape
+    if len(hs.candidates) and hs.result_target == target.name:
+        cand = hs.candidates[min(hs.active_candidate, len(hs.candidates) - 1)]
+        if _posed_as(hand, cand):
+            _store_hold(cand.hold, result)
+            return "candidate"
+    if hs.wrap_target == target.name:
+        _store_hold(hs.wrap_hold, result)
+        return "wrap"
+    return None

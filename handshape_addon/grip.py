@@ -1,0 +1,127 @@
+"""Test Grip (SPEC 11): does the hand's grasp hold its object? `api.test_grip` and the HOLD
+ranking call this; the simulation is blender/physics.py's, the protocol solver/hold.py's.
+
+The hand's skin capsules come from its current pose (or, for a planned candidate, from the
+solver's kinematics at the candidate's pose, without posing the rig). A capsule within
+hold.TOUCH of the object is a pad, pressed 1 mm along the line from its axis to the nearest
+surface point.
+"""
+from __future__ import annotations
+
+import math
+
+import bpy
+import numpy as np
+from mathutils import Matrix, Vector
+from mathutils.bvhtree import BVHTree
+
+from .blender import physics, pose, results, target as targets, transaction
+from .errors import HandshapeError
+from .solver import hold, kinematics
+
+AXIS_SAMPLES = 9  # points along a capsule's axis where its distance to the object is measured
+
+
+def _world_mesh(target):
+    matrix = np.array(target.matrix_world)
+    verts, tris = targets.evaluated_triangles(target, bpy.context.evaluated_depsgraph_get(), matrix)
+    return verts, tris
+
+
+def _capsules(segments, bvh):
+    """physics.Capsule per (head, tail, radius) in world space, pads pressed."""
+    out = []
+    for head, tail, radius in segments:
+        head, tail = np.asarray(head, float), np.asarray(tail, float)
+        axis = head + np.linspace(0.0, 1.0, AXIS_SAMPLES)[:, None] * (tail - head)
+        nearest = [bvh.find_nearest(Vector(p.tolist()))[0] for p in axis]
+        press = None
+        if all(n is not None for n in nearest):
+            gap, inward = hold.pad_press(axis, np.array([tuple(n) for n in nearest]), radius)
+            if gap <= hold.TOUCH:
+                press = inward * (gap + hold.PRESS)  # from where it is to 1 mm inside
+        out.append(physics.Capsule(head, tail, float(radius), press))
+    return out
+
+
+def _mass_properties(hand, target):
+    """(centre of mass in world space, volume) of the target's solid."""
+    surface = targets.surface_for(hand, target)
+    centre = np.array(hand.matrix_world) @ np.append(surface.centre_of_mass, 1.0)
+    scale = targets.hand_scale_ok(hand)[1]
+    return centre[:3], float(abs(surface.volume)) * scale ** 3
+
+
+def _friction(friction):
+    mu = bpy.context.scene.handshape.friction if friction is None else float(friction)
+    if not (math.isfinite(mu) and 0.0 <= mu <= 5.0):
+        raise HandshapeError(f"Friction {mu} is outside 0-5")
+    return mu
+
+
+def simulate_segments(hand, target, segments, friction, engine=physics.ENGINE, keep_frames=False):
+    """The physics check of skin segments [(head, tail, radius)] (world) holding `target`."""
+    bpy.context.view_layer.update()  # world matrices of objects moved since the last update
+    verts, tris = _world_mesh(target)
+    bvh = BVHTree.FromPolygons([tuple(v) for v in verts], [tuple(t) for t in tris])
+    centre, volume = _mass_properties(hand, target)
+    capsules = _capsules(segments, bvh)  # none touching: the object falls, and the result says so
+    return physics.simulate(capsules, verts, tris, centre, volume, friction, engine, keep_frames)
+
+
+def candidate_segments(hand, model, angles, wrist):
+    """A planned pose's skin segments in world space, from the solver's kinematics."""
+    heads, tails, radii = kinematics.capsules(model, np.asarray(angles, float))
+    world = np.array(hand.matrix_world) @ np.asarray(wrist, float)
+    scale = targets.hand_scale_ok(hand)[1]
+    place = lambda p: world[:3, :3] @ p + world[:3, 3]  # noqa: E731
+    return [(place(h), place(t), r * scale) for h, t, r in zip(heads, tails, radii)]
+
+
+def _key_motion(target, motions, context):
+    """Key the six drops on the target after the current frame, back in place after each."""
+    scene = context.scene
+    rest = target.matrix_world.copy()
+    frame = scene.frame_current
+    channel = {"QUATERNION": "rotation_quaternion", "AXIS_ANGLE": "rotation_axis_angle"}.get(
+        target.rotation_mode, "rotation_euler")
+
+    def key(matrix, at):
+        target.matrix_world = matrix
+        for path in ("location", channel, "scale"):
+            target.keyframe_insert(path, frame=at)
+
+    key(rest, frame)
+    for frames in motions:
+        start = Matrix(frames[0].tolist())
+        for k, m in enumerate(frames[1:], start=1):
+            key(Matrix(m.tolist()) @ start.inverted() @ rest, frame + k)
+        frame += len(frames)
+        key(rest, frame)
+    target.matrix_world = rest
+    return frame
+
+
+def check_grip(hand, target, friction, key_motion, context):
+    """api.test_grip once its inputs are checked: simulate the hand's current pose holding
+    `target`, store the result (results.store_hold) and key the drops if asked."""
+    mu = _friction(friction)
+    result, motions = simulate_segments(hand, target, pose.segments(hand).values(), mu, keep_frames=key_motion)
+    with transaction.hand_write(hand, "Test Grip", context):
+        results.store_hold(hand, target, result)
+        if key_motion:
+            _key_motion(target, motions, context)
+    return result
+
+
+def rank_by_hold(hand, target, model, plan, friction, simulated):
+    """HOLD ranking: the best `simulated` valid candidates (in epsilon order) simulated, then
+    valid first, most directions held, epsilon, u; the rest after them as they were."""
+    valid = [c for c in plan.candidates if c.valid][:simulated]
+    for cand in valid:
+        segments = candidate_segments(hand, model, cand.angles, cand.wrist)
+        cand.metrics["hold"] = simulate_segments(hand, target, segments, friction)[0]
+    tested = sorted(valid, key=lambda c: (-c.metrics["hold"].held_count, -c.metrics["epsilon"], c.metrics["u"]))
+    simulated_ids = {id(c) for c in tested}  # candidates hold arrays: == would compare them
+    plan.candidates = tested + [c for c in plan.candidates if id(c) not in simulated_ids]
+    return plan
