@@ -30,6 +30,9 @@ from ..solver.geometry import capsule_mesh
 MARGIN = 1e-4           # metres, every collision shape's margin
 FPS = 24
 FRAMES = int(hold.SECONDS * FPS)
+SETTLE_FRAMES = int(hold.SETTLE * FPS)
+LAST_FRAME = SETTLE_FRAMES + FRAMES + 1
+MAX_HULL_VERTICES = 64  # Bullet's hull tests walk every vertex: a 500-vertex UV sphere is 8x slower
 # Collision collections: a body meets another only where they share one. The object is in all
 # but the last; the fixed skins share the first; each pad has one of its own, so neither pads
 # nor skins meet each other (neighbouring capsules overlap at every joint, and a pad pushed by
@@ -69,7 +72,7 @@ def _mesh_object(scene_collection, name, verts, faces):
 
 class _Made:
     """Every data block created while it is open, removed on close (the user's stay)."""
-    KINDS = ("scenes", "objects", "meshes", "collections")
+    KINDS = ("scenes", "objects", "meshes", "collections", "actions")
 
     def __enter__(self):
         self.before = {k: {b.as_pointer() for b in getattr(bpy.data, k)} for k in self.KINDS}
@@ -98,8 +101,8 @@ class _World:
         world.collection, world.constraints = self.bodies, self.springs
         world.substeps_per_frame, world.solver_iterations = engine.substeps, engine.iterations
         scene.render.fps, scene.render.fps_base = FPS, 1.0
-        scene.frame_start, scene.frame_end = 1, FRAMES + 1
-        world.point_cache.frame_start, world.point_cache.frame_end = 1, FRAMES + 1
+        scene.frame_start, scene.frame_end = 1, LAST_FRAME
+        world.point_cache.frame_start, world.point_cache.frame_end = 1, LAST_FRAME
         scene.use_gravity = True
 
     def body(self, obj, kind, mass, friction, layers=(SKIN_LAYER,), shape="CAPSULE"):
@@ -182,11 +185,24 @@ def _build(world, capsules, pieces, centre, mass, friction):
     return target, [s[2] for s in springs]
 
 
+def _farthest(points, count):
+    """`count` of the points, each the farthest from those picked before (an even spread)."""
+    picked = [int(np.argmax(np.linalg.norm(points - points.mean(axis=0), axis=1)))]
+    distance = np.linalg.norm(points - points[picked[0]], axis=1)
+    while len(picked) < count:
+        picked.append(int(np.argmax(distance)))
+        distance = np.minimum(distance, np.linalg.norm(points - points[picked[-1]], axis=1))
+    return points[picked]
+
+
 def _hull(points, centre):
     """(vertices relative to `centre`, triangles) of the convex hull of points."""
     from scipy.spatial import ConvexHull
 
     hull = ConvexHull(points)
+    if len(hull.vertices) > MAX_HULL_VERTICES:
+        hull = ConvexHull(_farthest(points[hull.vertices], MAX_HULL_VERTICES))
+        points = hull.points
     index = np.full(len(points), -1)
     index[hull.vertices] = np.arange(len(hull.vertices))
     return points[hull.vertices] - centre, index[hull.simplices]
@@ -209,20 +225,29 @@ def _object(world, pieces, centre, mass, friction):
     return obj
 
 
+def _gravity(scene, direction):
+    """No gravity while the pads settle the object, then `direction`'s (keyed on the scene)."""
+    scene.animation_data_clear()
+    for frame, g in ((1, 0.0), (SETTLE_FRAMES + 1, 0.0), (SETTLE_FRAMES + 2, hold.GRAVITY)):
+        scene.gravity = tuple(g * d for d in direction)
+        scene.keyframe_insert("gravity", frame=frame)
+
+
 def _run(world, target, direction, keep_frames):
-    """One direction from rest: the object's world matrices, frame by frame when kept."""
+    """One direction: (the object's pose when gravity starts, its last pose, every pose from
+    the first frame when `keep_frames`)."""
     scene, w = world.scene, world.scene.rigidbody_world
-    scene.gravity = tuple(hold.GRAVITY * d for d in direction)
-    w.point_cache.frame_end = FRAMES + 1  # a change of the cache's range throws the last run away
-    scene.frame_set(1)
-    start = np.array(target.matrix_world)
-    frames = [start]
-    for frame in range(2, FRAMES + 2):
+    _gravity(scene, direction)
+    w.point_cache.frame_end = LAST_FRAME  # a change of the cache's range throws the last run away
+    frames = []
+    for frame in range(1, LAST_FRAME + 1):
         scene.frame_set(frame)
         now = np.array(target.matrix_world)
         if keep_frames:
             frames.append(now)
-        elif hold.failed(*hold.pose_change(start, now)):
+        if frame == SETTLE_FRAMES + 1:
+            start = now
+        elif frame > SETTLE_FRAMES + 1 and not keep_frames and hold.failed(*hold.pose_change(start, now)):
             break
     return start, now, frames
 

@@ -16,6 +16,7 @@ import numpy as np
 CONCAVITY = 2e-3        # metres
 MAX_DEPTH = 4           # at most 2**4 pieces a loose part
 MIN_POINTS = 8          # fewer surface points than this: too small to split further
+OUTLINE_REACH = 2e-3    # metres, at least, from a piece's points to the outline that closes it
 SAMPLES_PER_AREA = 1e5  # surface samples per m2 besides the vertices (1 per cm2)
 
 
@@ -70,6 +71,19 @@ def _cut_outline(verts, tris, centre, axis):
     return verts[e[:, 0]] + t * (verts[e[:, 1]] - verts[e[:, 0]])
 
 
+def _own_outline(points, outline):
+    """The plane crosses the whole part, elsewhere too: only its outline where this piece's
+    surface meets it closes the piece (within a few sample spacings of the piece's points)."""
+    from scipy.spatial import cKDTree
+
+    if not len(outline):
+        return outline
+    tree = cKDTree(points)
+    spacing = np.median(tree.query(points, k=2)[0][:, 1])
+    near = tree.query(outline, distance_upper_bound=max(3 * spacing, OUTLINE_REACH))[0] < np.inf
+    return outline[near]
+
+
 def _split(points, outline_of, depth):
     """Convex point sets covering `points` (a piece of the solid's surface, with its cuts)."""
     if depth >= MAX_DEPTH or len(points) < MIN_POINTS or concavity(points) <= CONCAVITY:
@@ -77,10 +91,7 @@ def _split(points, outline_of, depth):
     centre = points.mean(axis=0)
     spread = points - centre
     axis = np.linalg.eigh(spread.T @ spread)[1][:, -1]
-    outline = outline_of(centre, axis)
-    # The plane crosses the whole part: only its outline within this piece closes the piece.
-    lo, hi = points.min(axis=0) - 1e-7, points.max(axis=0) + 1e-7
-    outline = outline[np.all((outline >= lo) & (outline <= hi), axis=1)]
+    outline = _own_outline(points, outline_of(centre, axis))
     side = spread @ axis
     pieces = []
     for half in (side < 0, side >= 0):

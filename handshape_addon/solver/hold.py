@@ -1,7 +1,10 @@
 """Does a grasp hold? The protocol of the physics check (SPEC 11) and what it measures; the
 simulation itself runs in Blender's rigid body world (blender/physics.py).
 
-The object is a free body of density 500 kg/m3 between the hand's skin capsules. Gravity acts
+The object is a free body of density 500 kg/m3 between the hand's skin capsules. The pads
+first squeeze it for a quarter of a second without gravity, so it settles where their
+springs balance (a planned grasp's contacts need not push through its centre of mass), and
+measures start from there. Gravity then acts
 along +x, -x, +y, -y, +z and -z of the world in turn, one second each from rest; a direction
 holds when the object's centre of mass moves less than 2 cm and it turns less than 15 degrees
 (DexGraspNet's directions, DexGraspBench's thresholds).
@@ -23,7 +26,8 @@ import numpy as np
 
 DENSITY = 500.0                 # kg/m3 (SPEC 11)
 GRAVITY = 9.81                  # m/s2
-SECONDS = 1.0                   # each direction, from rest
+SECONDS = 1.0                   # each direction, from rest...
+SETTLE = 0.25                   # ... after the pads have squeezed the object this long without gravity
 MAX_SHIFT = 0.02                # metres: a direction holds below this displacement of the centre of mass...
 MAX_TURN = 15.0                 # ... and this rotation, degrees
 PRESS = 1e-3                    # metres, how far a pad is pressed into the surface

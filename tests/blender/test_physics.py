@@ -159,3 +159,17 @@ def test_a_pinch_scores_a_soft_finger_epsilon():
     hand, _ = planned_pinch()
     best = hand.handshape.candidates[0]
     assert best.epsilon > 0.0 and best.epsilon_hard == 0.0 and best.force_closure
+
+
+def test_a_ring_collides_as_its_convex_pieces_not_its_hull():
+    """A ring on a rod through its hole: as one hull it would swallow the rod; as pieces it
+    hangs on it sideways and slides off along it."""
+    api.add_hand(location=(-0.5, 0.0, 0.0))
+    bpy.ops.mesh.primitive_torus_add(major_radius=0.035, minor_radius=0.012, location=(0.3, 0.05, 0.0))
+    ring = bpy.context.active_object
+    rod = [(np.array([0.3, 0.05, -0.05]), np.array([0.3, 0.05, 0.05]), 0.012)]  # 11 mm inside the hole's rim
+    result = simulate(rod, ring, 0.5, physics.ENGINE)
+    assert result.pads == 0
+    sideways, along = result.directions[:4], result.directions[4:]
+    assert all(shift < hold.MAX_SHIFT for shift, _ in sideways), result.directions
+    assert all(shift >= hold.MAX_SHIFT for shift, _ in along), result.directions
