@@ -5,14 +5,15 @@ Nothing of the user's is touched: the skins and the object are copied into a tem
 (scene, objects, meshes, collections) is removed again, so the user's scene, and any rigid
 body world of their own, stay exactly as they were. The protocol is solver/hold.py's.
 
-Engine settings (ENGINE): 24 frames a second, 40 substeps a frame (960 Hz) and 40 solver
-iterations. A pad spring of 3000 N/m on a 50 g pad oscillates at 245 rad/s: 0.26 rad a step,
+Engine settings (ENGINE): 24 frames a second, 30 substeps a frame (720 Hz) and 30 solver
+iterations. A pad spring of 3000 N/m on a 50 g pad oscillates at 245 rad/s: 0.34 rad a step,
 well inside the explicit spring's stable range, and a falling object moves a fraction of a
 millimetre a step. At 20 substeps the pads' locks, solved iteratively, let a box pinched
-through its centre creep round by 17 degrees in a second. The stability check
-(tests/blender/test_physics.py) runs the known cases at 60 substeps and iterations as well.
-Collision margins are 0.1 mm: Bullet's default of 4 cm, made for metre-sized bodies, is
-larger than a fingertip. Skins collide as Bullet capsules, the object as convex hulls.
+through its centre creep round by 17 degrees in a second; 40 gives the known cases the
+outcomes 30 gives at 1.3 times the time. The stability check (tests/blender/test_physics.py) runs the known
+cases at 60 substeps and iterations as well. Collision margins are 0.1 mm: Bullet's default
+of 4 cm, made for metre-sized bodies, is larger than a fingertip. Skins collide as Bullet
+capsules, the object as convex hulls of at most 64 vertices.
 """
 from __future__ import annotations
 
@@ -43,8 +44,8 @@ OBJECT_LAYERS = range(ANCHOR_LAYER)
 
 @dataclass(frozen=True)
 class Engine:
-    substeps: int = 40
-    iterations: int = 40
+    substeps: int = 30
+    iterations: int = 30
 
 
 ENGINE = Engine()
@@ -170,7 +171,7 @@ def _build(world, capsules, pieces, centre, mass, friction):
     springs = []
     for i, cap in enumerate(capsules):
         # Pressed past the two collision margins too, so the spring is compressed by the press.
-        offset = np.zeros(3) if cap.press is None else cap.press * (1.0 + 2 * MARGIN / hold.PRESS)
+        offset = np.zeros(3) if cap.press is None else cap.press * (1.0 + 2 * MARGIN / np.linalg.norm(cap.press))
         obj = _capsule_object(world, f"Handshape skin {i}", cap, offset)
         # Friction combines as a product in Bullet: skins at 1 leave the object's mu.
         if cap.press is None:
