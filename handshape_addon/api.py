@@ -38,7 +38,6 @@ __all__ = ["HandshapeError", "PlanOptions", "add_hand", "add_object", "animate",
 
 # The closing takes 70 % of a wrap's frame range and each of its 15 joints needs a frame of its own.
 WRAP_MIN_FRAMES = 22
-HOLD_SIMULATED = 3  # the HOLD ranking simulates this many of the best candidates by epsilon
 
 
 def _context(context):
@@ -276,7 +275,7 @@ def plan_steps(hand, target, grasp="PINCH", friction=0.5, ranking="EPSILON", kee
         raise HandshapeError(f"Cannot grasp '{target.name}': {exc}") from None
     if hold:
         yield 0.9, "testing the grips"
-        grip.rank_by_hold(hand, target, model, result, options.friction, HOLD_SIMULATED)
+        grip.rank_by_hold(hand, target, model, result, options.friction, grip.HOLD_SIMULATED)
     return result
 
 
@@ -425,10 +424,7 @@ def wrap_steps(hand, target, approach="PALM_NORMAL", direction=(0.0, 0.0, -1.0),
 
 
 def test_grip(hand, target, friction=None, key_motion=False, context=None) -> grip.hold.HoldResult:
-    """Simulate the hand's current pose holding `target` in Blender's rigid body world (SPEC 11):
-    `.holds`, `.directions` [(displacement m, rotation deg)] along +x, -x, +y, -y, +z, -z. Friction
-    None is the scene's. Stored with the active candidate when the hand is posed as it, else
-    with the wrap of `target`; `key_motion` keys the six drops on `target` after the frame."""
+    """The hand's current pose holding `target` in the rigid body world (SPEC 11; grip.check_grip)."""
     _check_grasp_inputs(hand, target)
     return grip.check_grip(hand, target, friction, key_motion, _context(context))
 

@@ -104,7 +104,10 @@ def _key_motion(target, motions, context):
 
 def check_grip(hand, target, friction, key_motion, context):
     """api.test_grip once its inputs are checked: simulate the hand's current pose holding
-    `target`, store the result (results.store_hold) and key the drops if asked."""
+    `target` (`.holds`, `.directions`: (displacement m, rotation deg) along +x, -x, +y, -y, +z,
+    -z; friction None is the scene's), store the result (results.store_hold) with the active
+    candidate when the hand is posed as it, else with the wrap of `target`, and key the six
+    drops on `target` after the frame if asked."""
     mu = _friction(friction)
     result, motions = simulate_segments(hand, target, pose.segments(hand).values(), mu, keep_frames=key_motion)
     with transaction.hand_write(hand, "Test Grip", context):
@@ -112,6 +115,9 @@ def check_grip(hand, target, friction, key_motion, context):
         if key_motion:
             _key_motion(target, motions, context)
     return result
+
+
+HOLD_SIMULATED = 3  # the HOLD ranking simulates this many of the best candidates by epsilon
 
 
 def rank_by_hold(hand, target, model, plan, friction, simulated):

@@ -149,7 +149,7 @@ def test_hold_ranking_simulates_the_best_candidates_and_orders_by_directions_hel
     result = api.calculate(hand, box, "PINCH", ranking="HOLD")
     assert result.valid
     tested = [c for c in hand.handshape.candidates if c.hold.tested]
-    assert 1 <= len(tested) <= api.HOLD_SIMULATED
+    assert 1 <= len(tested) <= grip.HOLD_SIMULATED
     assert hand.handshape.candidates[0].hold.tested
     held = [c.hold.held for c in tested]
     assert held == sorted(held, reverse=True)
