@@ -124,25 +124,26 @@ class BVHSurface(Surface):
         return feats
 
     def _nearest(self, points):
-        """(points, their closest points on the mesh, the triangles and the features those lie
-        on: 0 the face, 1-3 an edge, 4-6 a corner). The tree finds the triangle; the point on
-        it is found again in double precision, since the tree's own is single precision and
-        on a sliver that is enough to put a corner's closest point on an edge instead."""
+        """(points, the tree's closest points on the mesh, their triangles)."""
         p = np.asarray(points, float)
-        flat = p.reshape(-1, 3)
         find = self.tree.find_nearest
         # Plain lists in and out: per-point numpy indexing would cost more than the query.
-        hits = [find(q) for q in flat.tolist()]
-        index = np.fromiter((h[2] for h in hits), np.int64, len(hits))
-        loc, feature = closest_on_triangles(flat, self._corners[index])
-        return p, loc.reshape(p.shape), index.reshape(p.shape[:-1]), feature.reshape(p.shape[:-1])
+        hits = [find(q) for q in p.reshape(-1, 3).tolist()]
+        loc = np.array([h[0] for h in hits], float).reshape(p.shape)
+        index = np.fromiter((h[2] for h in hits), np.int64, len(hits)).reshape(p.shape[:-1])
+        return p, loc, index
 
     def closest(self, points):
-        _, loc, index, feature = self._nearest(points)
+        _, loc, index = self._nearest(points)
         return loc, self.face_normals[index]
 
     def sdf(self, points):
-        p, loc, index, feature = self._nearest(points)
+        p, _, index = self._nearest(points)
+        # The tree's closest point is single precision: on a sliver, enough to put a corner's
+        # nearest point on an edge, whose pseudo-normal can then call a far point inside. So
+        # the point on the tree's triangle, and the feature it lies on, are found again.
+        loc, feature = closest_on_triangles(p.reshape(-1, 3), self._corners[index.reshape(-1)])
+        loc, feature = loc.reshape(p.shape), feature.reshape(index.shape)
         v = p - loc
         dist = np.linalg.norm(v, axis=-1)
         pseudo_inside = np.einsum("...i,...i", v, self._features[index, feature]) < 0
