@@ -25,6 +25,7 @@ SAMPLES = 7
 AXIS_PROJECTIONS = 3  # steps from a sample toward the axis's closest point to the surface
 STOP_BISECTIONS = 8   # 2 degrees / 256: hundredths of a millimetre at the fingertip
 CONFIRM_STEP = math.radians(0.1)   # the first back-off of a stop the overlap test rejects
+PASSING_SEARCH, GOLDEN = 10, (math.sqrt(5) - 1) / 2   # the closest approach of a sweep that meets nothing
 # Closing order (SPEC 4): index, middle, ring, little, then the thumb; in each digit from
 # the palm outward. The thumb first rolls in front of the palm (thumb_tr) so that its
 # flexions close it against the object and not alongside the fingers.
@@ -251,8 +252,10 @@ def close_joint(sweep: JointSweep, step):
         return float(angle), "touching at the start"
     hi_limit = sweep.model.limits[sweep.i, 1]
     lever = sweep.lever()
+    swept = []
     while angle < hi_limit:
         gap, overlap = sweep.clearance(angle)
+        swept.append((angle, gap))
         free = min(gap, WRAP_OVERLAP_TOL - overlap)
         nxt = min(angle + max(step, free / lever), hi_limit)
         hit = sweep.blocked(nxt)
@@ -266,7 +269,42 @@ def close_joint(sweep: JointSweep, step):
                     lo = mid
             return float(_confirmed(sweep.query, sweep.capsules_at, lo, sweep.q[sweep.i])), hit
         angle = nxt
-    return float(angle), "limit"
+    swept.append((angle, sweep.clearance(angle)[0]))
+    passing = _touch_in_passing(sweep, swept, lever)
+    return (passing, "object") if passing is not None else (float(angle), "limit")
+
+
+def _touch_in_passing(sweep, swept, lever):
+    """Where a sweep that met nothing on the way to its limit came nearest the object, if its
+    skin passed within WRAP_CONTACT_TOL of it there (the bones touch it in passing, and
+    sweeping on would take them away again); else None. `swept`: [(angle, gap)] on the way."""
+    angles, gaps = np.array(swept).T
+    k = int(np.argmin(gaps))
+    # Between two swept angles no bone moves farther than the lever times the angle.
+    if gaps[k] - lever * np.diff(angles).max(initial=0.0) / 2 > WRAP_CONTACT_TOL:
+        return None
+
+    def gap(angle):
+        return float(sweep.query.gaps(*sweep.capsules_at(angle)).min())
+    # Golden-section search for the closest approach between the neighbours of the nearest.
+    lo, hi = angles[max(k - 1, 0)], angles[min(k + 1, len(angles) - 1)]
+    a, b = hi - GOLDEN * (hi - lo), lo + GOLDEN * (hi - lo)
+    ga, gb = gap(a), gap(b)
+    best = min((gaps[k], angles[k]), (ga, a), (gb, b))
+    for _ in range(PASSING_SEARCH):
+        if ga < gb:
+            hi, b, gb = b, a, ga
+            a = hi - GOLDEN * (hi - lo)
+            ga = gap(a)
+        else:
+            lo, a, ga = a, b, gb
+            b = lo + GOLDEN * (hi - lo)
+            gb = gap(b)
+        best = min(best, (ga, a), (gb, b))
+    nearest, angle = best
+    if not 0.0 <= nearest <= WRAP_CONTACT_TOL or sweep.blocked(angle):
+        return None
+    return float(angle)
 
 
 def close_steps(model: HandModel, query, wrist, step=math.radians(2.0)):

@@ -168,3 +168,21 @@ def test_a_stop_the_overlap_test_rejects_backs_off_only_as_far_as_it_must():
             assert not query.overlapping(*sweep.capsules_at(angle)), dof
             assert query.overlapping(*sweep.capsules_at(angle + math.radians(0.1))), dof
     assert (gaps >= -PENETRATION_TOL).all() and np.sort(gaps)[0] <= margin + CONTACT_TOL
+
+
+def test_a_bone_that_passes_the_object_within_the_contact_tolerance_stops_there():
+    """A ball beside the little finger's middle bone, 0.5 mm off its skin where the PIP is at
+    40 degrees: the closing meets nothing on the way to the limit, but it touched the ball in
+    passing, so it stops where it came nearest instead of sweeping away again."""
+    model = load_model()
+    q, wrist = preshape(model), np.eye(4)
+    nowhere = JointSweep(model, SurfaceQuery(Sphere([5.0, 5.0, 5.0], 0.01)), wrist, q, "little_pip")
+    (h40, _), (t40, _), radii = nowhere.capsules_at(math.radians(40.0))
+    (h50, _), (t50, _), _ = nowhere.capsules_at(math.radians(50.0))
+    axis = np.cross(t40 - h40, t50 - h50)  # the PIP's: the bone turns about it
+    radius = 0.01
+    ball = Sphere((h40 + t40) / 2 + axis / np.linalg.norm(axis) * (radii[0] + radius + 0.5e-3), radius)
+    sweep = JointSweep(model, SurfaceQuery(ball), wrist, q, "little_pip")
+    angle, why = close_joint(sweep, math.radians(2.0))
+    assert why == "object" and math.degrees(angle) == pytest.approx(40.0, abs=0.5)
+    assert 0.0 <= SurfaceQuery(ball).gaps(*sweep.capsules_at(angle)).min() <= CONTACT_TOL
