@@ -246,7 +246,9 @@ class JointSweep:
 
 
 def close_joint(sweep: JointSweep, step):
-    """Sweep one joint toward flexion until it touches or reaches its limit: (angle, reason)."""
+    """Sweep one joint toward flexion until it touches or reaches its limit: (angle, reason).
+    A sweep that reaches its limit having passed within the contact tolerance of the object
+    stops where it came nearest instead."""
     angle = sweep.q[sweep.i]
     if sweep.blocked(angle):
         return float(angle), "touching at the start"
