@@ -18,7 +18,7 @@ def _is_character(_self, obj):
 
 
 def _is_mesh(_self, obj):
-    return obj.type == "MESH" and not obj.handshape.skin_of
+    return obj.type == "MESH" and not obj.handshape.skin_of and not obj.handshape.skin_mesh
 
 
 GRASP_ITEMS = (
@@ -134,6 +134,8 @@ class HandshapeObjectSettings(bpy.types.PropertyGroup):
                              description="The rigs/*.toml file this hand was built from")
     skin_of: StringProperty(name="Skin Of", options={"HIDDEN"},
                             description="For a skin capsule: the bone it covers")
+    skin_mesh: BoolProperty(name="Skin Mesh", default=False, options={"HIDDEN"},
+                            description="The smooth skin a hand renders with (its capsules are what is measured)")
     primitive: StringProperty(name="Primitive", options={"HIDDEN"},
                               description="BOX, CYLINDER or SPHERE for an object from Add Object")
     primitive_size: FloatVectorProperty(name="Primitive Size", size=3, options={"HIDDEN"})

@@ -100,9 +100,10 @@ def render_sheet(scene, pairs, out_path, frame):
     tmp = out_path.parent / "views"
     tmp.mkdir(exist_ok=True)
     everything = list(bpy.data.objects)
+    hidden = {o: o.hide_render for o in everything}
     for i, (hand, target, text) in enumerate(pairs):
         scene.frame_set(frame)
-        keep = {hand, target} | set(rig.skins(hand).values())
+        keep = {hand, target} | set(rig.rendered(hand))
         for o in everything:
             o.hide_render = o not in keep
         framed = [target] + list(rig.skins(hand).values())
@@ -114,8 +115,8 @@ def render_sheet(scene, pairs, out_path, frame):
         bpy.context.view_layer.update()
         rows.append(render_views(scene, framed + [tag], str(tmp / f"{out_path.stem}{i}")))
         bpy.data.objects.remove(tag)
-    for o in everything:
-        o.hide_render = False
+    for o, value in hidden.items():
+        o.hide_render = value
     contact_sheet(rows, out_path)
     # One picture per grasp too, for the README's table of grasp types.
     singles = out_path.parent / "grasps"

@@ -126,7 +126,7 @@ def render_grasp_preview(context, hand, target, filepath, views=("FRONT", "SIDE"
     points = [Vector(c.point) for c in cand.contacts] if cand else []
     markers, marker_mesh = _markers(scene, points)
     hidden = {o.name: o.hide_render for o in scene.objects}
-    keep = {hand, target, *skins, *markers}
+    keep = {hand, target, *rig.rendered(hand), *markers}
     # Everything render_workbench sets, to put back afterwards.
     settings = [(owner, attr, getattr(owner, attr)) for owner, attrs in (
         (scene.render, ("engine", "resolution_x", "resolution_y", "resolution_percentage", "filepath",

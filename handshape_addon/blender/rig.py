@@ -3,19 +3,24 @@ EditBone references, cross the Edit Mode boundary)."""
 from __future__ import annotations
 
 import bpy
+import numpy as np
 from mathutils import Matrix, Vector
 
 from ..solver import rig_layout
 from ..solver.geometry import capsule_mesh
+from ..solver.hand_mesh import hand_mesh
+from ..solver.kinematics import SEGMENTS
 from ..solver.model import DOF_INDEX, HandModel
 
 LIMIT_CONSTRAINT = "Joint limits"
 DIP_CONSTRAINT = "DIP coupling"
 DIP_PROPERTY = "dip_coupling"
 SKIN_MATERIAL = "Handshape Skin"
+NAIL_MATERIAL = "Handshape Nail"
 DIGIT_PALETTES = {None: "THEME08", "thumb": "THEME01", "index": "THEME03", "middle": "THEME04",
                   "ring": "THEME09", "little": "THEME06"}
 SKIN_COLOR = (0.80, 0.57, 0.46, 1.0)
+NAIL_COLOR = (0.93, 0.78, 0.74, 1.0)
 
 
 def _matrix(spec):
@@ -79,14 +84,11 @@ def _build(context, model, name, location, created):
     for spec in specs:
         _setup_pose_bone(arm, spec, model)
 
-    material = bpy.data.materials.get(SKIN_MATERIAL)
-    if material is None:
-        material = bpy.data.materials.new(SKIN_MATERIAL)
-        created.append(material)
-        material.diffuse_color = SKIN_COLOR
+    material = _material(SKIN_MATERIAL, SKIN_COLOR, created)
     for spec in specs:
         if spec.radius is not None:
             _add_skin(context, arm, spec, material, created)
+    _add_skin_mesh(context, arm, model, (material, _material(NAIL_MATERIAL, NAIL_COLOR, created)), created)
 
     hs = arm.handshape
     hs.is_hand = True
@@ -94,6 +96,15 @@ def _build(context, model, name, location, created):
     hs.side = model.side
     hs.rig_file = model.source
     return arm
+
+
+def _material(name, color, created):
+    material = bpy.data.materials.get(name)
+    if material is None:
+        material = bpy.data.materials.new(name)
+        created.append(material)
+        material.diffuse_color = color
+    return material
 
 
 def _add_bones(arm_data, specs):
@@ -188,11 +199,57 @@ def _add_skin(context, arm, spec, material, created):
     # A bone child sits at the bone's tail: move it back so its mesh is in bone space.
     obj.matrix_parent_inverse = Matrix.Translation(Vector((0.0, -spec.length, 0.0)))
     obj.hide_select = True
-    obj.color = SKIN_COLOR  # for Workbench's object colours (previews), like the material's
+    # The planner's collision proxy: the smooth skin mesh is what is seen and rendered. Hidden in
+    # the view layer, not disabled in viewports: a disabled object's matrix is not evaluated.
+    obj.hide_render = True
+    obj.hide_set(True)
+    obj.color = SKIN_COLOR
     obj.handshape.skin_of = spec.name
     return obj
 
 
+def _add_skin_mesh(context, arm, model, materials, created):
+    """The smooth hand mesh, deformed by the armature (Preserve Volume: knuckles keep their
+    roundness where a linear blend would pinch them), over the capsules."""
+    built = hand_mesh(model)
+    mesh = bpy.data.meshes.new(f"{arm.name} skin")
+    created.append(mesh)
+    mesh.from_pydata(built.verts.tolist(), [], built.faces.tolist())
+    mesh.polygons.foreach_set("use_smooth", [True] * len(mesh.polygons))
+    mesh.polygons.foreach_set("material_index", built.nail.astype(int).tolist())
+    for material in materials:
+        mesh.materials.append(material)
+    mesh.update()
+    obj = bpy.data.objects.new(f"{arm.name} skin", mesh)
+    created.append(obj)
+    context.collection.objects.link(obj)
+    obj.parent = arm
+    for column, segment in enumerate(SEGMENTS):
+        group = obj.vertex_groups.new(name=rig_layout.bone_name(segment, model.side))
+        weights = built.weights[:, column]
+        group.add(np.flatnonzero(weights == 1.0).tolist(), 1.0, "REPLACE")
+        for index in np.flatnonzero((weights > 0.0) & (weights < 1.0)).tolist():
+            group.add([index], float(weights[index]), "REPLACE")
+    modifier = obj.modifiers.new("Armature", "ARMATURE")
+    modifier.object = arm
+    modifier.use_deform_preserve_volume = True
+    obj.hide_select = True
+    obj.color = SKIN_COLOR  # for Workbench's object colours (previews), like the material's
+    obj.handshape.skin_mesh = True
+    return obj
+
+
 def skins(arm):
-    """{bone name: skin object} of a hand."""
+    """{bone name: skin capsule} of a hand: the collision proxies the planner measures."""
     return {o.handshape.skin_of: o for o in arm.children if o.handshape.skin_of}
+
+
+def skin_mesh(arm):
+    """The smooth mesh a hand is seen and rendered with, or None (a hand made before it had one)."""
+    return next((o for o in arm.children if o.handshape.skin_mesh), None)
+
+
+def rendered(arm):
+    """The objects a render of the hand shows: its smooth mesh, or the capsules of an older hand."""
+    mesh = skin_mesh(arm)
+    return [mesh] if mesh is not None else list(skins(arm).values())

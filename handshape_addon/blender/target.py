@@ -61,7 +61,7 @@ def check_target(target):
         raise HandshapeError(f"Target '{target.name}' is {kind_phrase(target.type)}, not a mesh: pick a mesh object")
     if target.library is not None or (target.data is not None and target.data.library is not None):
         raise HandshapeError(linked_message(f"Target '{target.name}'"))
-    if target.handshape.skin_of:
+    if target.handshape.skin_of or target.handshape.skin_mesh:
         raise HandshapeError(f"'{target.name}' is the skin of a hand, not a target: pick the mesh to grasp")
 
 

@@ -50,7 +50,7 @@ class HANDSHAPE_OT_use_selected(bpy.types.Operator):
         if obj.type != "MESH":
             cls.poll_message_set(f"'{obj.name}' is {kind_phrase(obj.type)}, not a mesh: click a mesh object first")
             return False
-        if obj.handshape.skin_of:
+        if obj.handshape.skin_of or obj.handshape.skin_mesh:
             cls.poll_message_set(f"'{obj.name}' is the skin of a hand: click the mesh to grasp first")
             return False
         if obj.library is not None or obj.data.library is not None:

@@ -269,7 +269,7 @@ def linked_target(s):
 def linked_hand(s):
     """The hand (with its stored grasp) linked from a library file instead of local."""
     hand = s.hand
-    parts = [hand, *rig.skins(hand).values()]
+    parts = [hand, *rig.skins(hand).values(), rig.skin_mesh(hand)]
     path = s.tmp / "hands.blend"
     bpy.data.libraries.write(str(path), set(parts))
     names = [o.name for o in parts]

@@ -41,6 +41,7 @@ def test_gltf_round_trip(kind, tmp_path):
         o.select_set(False)
     for o in [hand, *skins.values()]:
         o.hide_select = False
+        o.hide_set(False)  # the capsules are hidden proxies: shown, they export like any mesh
         o.select_set(True)
     path = str(tmp_path / "hand.glb")
     bpy.ops.export_scene.gltf(filepath=path, use_selection=True, export_animations=True, export_force_sampling=True)
