@@ -29,6 +29,9 @@ PALM_SEGMENTS = tuple(f"{f}_metacarpal" for f in FINGERS)
 CELL, JOINT_FILLET, PALM_FILLET, THENAR_FILLET, WEB_FILLET = 0.22, 0.3, 1.0, 0.5, 0.7
 THUMB_WEB_RADIUS, THUMB_WEB_FROM = 0.5, 1.0  # the web's thickness; where on the thumb metacarpal it starts
 WEIGHT_BAND, OVERHANG = 0.5, 1.0  # weights fade over this band; a bone reaches past its ends this much less
+# The thumb's base turns the web by up to a right angle: between the thumb's metacarpal and the
+# palm's, weights fade over a wider band.
+THUMB_BASE_BAND = 1.5
 MAX_INFLUENCES = 4
 
 
@@ -111,7 +114,12 @@ def bone_weights(points, parts, unit):
     """(n, S) weights of points by their distance to each bone's capsule, fading over WEIGHT_BAND:
     a point well inside one bone's reach is that bone's alone, so mid-segment the skin is rigid."""
     gaps = _segment_gaps(points, parts)
-    w = np.clip(1.0 - (gaps - gaps.min(axis=1, keepdims=True)) / (WEIGHT_BAND * unit), 0.0, None) ** 2
+    nearest = gaps.argmin(axis=1)
+    thumb, palm = SEGMENTS.index("thumb_metacarpal"), [SEGMENTS.index(s) for s in PALM_SEGMENTS]
+    band = np.full(gaps.shape, WEIGHT_BAND)
+    band[np.isin(nearest, palm), thumb] = THUMB_BASE_BAND
+    band[np.ix_(nearest == thumb, palm)] = THUMB_BASE_BAND
+    w = np.clip(1.0 - (gaps - gaps.min(axis=1, keepdims=True)) / (band * unit), 0.0, None) ** 2
     if w.shape[1] > MAX_INFLUENCES:
         weakest = np.argsort(w, axis=1)[:, :-MAX_INFLUENCES]
         np.put_along_axis(w, weakest, 0.0, axis=1)
