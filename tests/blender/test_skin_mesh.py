@@ -1,11 +1,14 @@
 """The smooth skin mesh Add Hand builds: where the planner's capsules are, it is, at rest and
 posed, and it stays whole through full flexion; the capsules are hidden proxies."""
+import dataclasses
+
 import bpy
 import numpy as np
 import pytest
 from mathutils import Vector
 from mathutils.bvhtree import BVHTree
 
+from blender_helpers import deep_file_state, state_diff
 from handshape_addon import api
 from handshape_addon.blender import rig
 from handshape_addon.solver import DOF_INDEX, DOF_NAMES, FINGERS
@@ -192,3 +195,19 @@ def test_capsules_are_hidden_proxies_and_the_mesh_is_no_target():
     assert skin not in rig.skins(hand).values()
     with pytest.raises(api.HandshapeError, match="skin of a hand"):
         api.calculate(hand, skin, "PINCH")
+
+
+def test_a_skin_mesh_failing_half_way_leaves_nothing(monkeypatch):
+    """Its mesh, object, vertex groups and materials go with the rest of the hand."""
+    before = deep_file_state()
+    real = rig.hand_mesh
+
+    def too_few_bones(model):
+        mesh = real(model)
+        return dataclasses.replace(mesh, weights=mesh.weights[:, :10])  # fails at the 11th vertex group
+
+    monkeypatch.setattr(rig, "hand_mesh", too_few_bones)
+    with pytest.raises(api.HandshapeError, match="Add Hand failed half-way: nothing was changed"):
+        api.add_hand()
+    after = deep_file_state()
+    assert after == before, state_diff(before, after)[:10]
