@@ -21,6 +21,7 @@ DIGIT_PALETTES = {None: "THEME08", "thumb": "THEME01", "index": "THEME03", "midd
                   "ring": "THEME09", "little": "THEME06"}
 SKIN_COLOR = (0.80, 0.57, 0.46, 1.0)
 NAIL_COLOR = (0.93, 0.78, 0.74, 1.0)
+WEIGHT_STEPS = 64
 
 
 def _matrix(spec):
@@ -224,12 +225,14 @@ def _add_skin_mesh(context, arm, model, materials, created):
     created.append(obj)
     context.collection.objects.link(obj)
     obj.parent = arm
+    # Weights in steps of 1/WEIGHT_STEPS, one call per step, not per vertex: the armature modifier
+    # divides by each vertex's total weight, so a step moves a blended vertex by a tenth of a mm.
+    steps = np.round(built.weights * WEIGHT_STEPS).astype(int)
     for column, segment in enumerate(SEGMENTS):
         group = obj.vertex_groups.new(name=rig_layout.bone_name(segment, model.side))
-        weights = built.weights[:, column]
-        group.add(np.flatnonzero(weights == 1.0).tolist(), 1.0, "REPLACE")
-        for index in np.flatnonzero((weights > 0.0) & (weights < 1.0)).tolist():
-            group.add([index], float(weights[index]), "REPLACE")
+        for step in np.unique(steps[:, column]):
+            if step:
+                group.add(np.flatnonzero(steps[:, column] == step).tolist(), step / WEIGHT_STEPS, "REPLACE")
     modifier = obj.modifiers.new("Armature", "ARMATURE")
     modifier.object = arm
     modifier.use_deform_preserve_volume = True
