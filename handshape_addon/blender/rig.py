@@ -2,6 +2,7 @@
 EditBone references, cross the Edit Mode boundary)."""
 from __future__ import annotations
 
+import bmesh
 import bpy
 import numpy as np
 from mathutils import Matrix, Vector
@@ -21,7 +22,6 @@ DIGIT_PALETTES = {None: "THEME08", "thumb": "THEME01", "index": "THEME03", "midd
                   "ring": "THEME09", "little": "THEME06"}
 SKIN_COLOR = (0.80, 0.57, 0.46, 1.0)
 NAIL_COLOR = (0.93, 0.78, 0.74, 1.0)
-WEIGHT_STEPS = 64
 
 
 def _matrix(spec):
@@ -216,6 +216,7 @@ def _add_skin_mesh(context, arm, model, materials, created):
     mesh = bpy.data.meshes.new(f"{arm.name} skin")
     created.append(mesh)
     mesh.from_pydata(built.verts.tolist(), [], built.faces.tolist())
+    _write_weights(mesh, built.weights)
     mesh.polygons.foreach_set("use_smooth", [True] * len(mesh.polygons))
     mesh.polygons.foreach_set("material_index", built.nail.astype(int).tolist())
     for material in materials:
@@ -225,14 +226,8 @@ def _add_skin_mesh(context, arm, model, materials, created):
     created.append(obj)
     context.collection.objects.link(obj)
     obj.parent = arm
-    # Weights in steps of 1/WEIGHT_STEPS, one call per step, not per vertex: the armature modifier
-    # divides by each vertex's total weight, so a step moves a blended vertex by a tenth of a mm.
-    steps = np.round(built.weights * WEIGHT_STEPS).astype(int)
-    for column, segment in enumerate(SEGMENTS):
-        group = obj.vertex_groups.new(name=rig_layout.bone_name(segment, model.side))
-        for step in np.unique(steps[:, column]):
-            if step:
-                group.add(np.flatnonzero(steps[:, column] == step).tolist(), step / WEIGHT_STEPS, "REPLACE")
+    for segment in SEGMENTS:  # group i is column i of the weights
+        obj.vertex_groups.new(name=rig_layout.bone_name(segment, model.side))
     modifier = obj.modifiers.new("Armature", "ARMATURE")
     modifier.object = arm
     modifier.use_deform_preserve_volume = True
@@ -240,6 +235,21 @@ def _add_skin_mesh(context, arm, model, materials, created):
     obj.color = SKIN_COLOR  # for Workbench's object colours (previews), like the material's
     obj.handshape.skin_mesh = True
     return obj
+
+
+def _write_weights(mesh, weights):
+    """Deform weights (n, groups) through bmesh: a third of the time of VertexGroup.add per vertex."""
+    bm = bmesh.new()
+    try:
+        bm.from_mesh(mesh)
+        layer = bm.verts.layers.deform.verify()
+        bm.verts.ensure_lookup_table()
+        rows, cols = np.nonzero(weights)
+        for row, col, weight in zip(rows.tolist(), cols.tolist(), weights[rows, cols].tolist()):
+            bm.verts[row][layer][col] = weight
+        bm.to_mesh(mesh)
+    finally:
+        bm.free()
 
 
 def skins(arm):

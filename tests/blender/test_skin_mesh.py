@@ -202,11 +202,11 @@ def test_a_skin_mesh_failing_half_way_leaves_nothing(monkeypatch):
     before = deep_file_state()
     real = rig.hand_mesh
 
-    def too_few_bones(model):
+    def one_nail_short(model):
         mesh = real(model)
-        return dataclasses.replace(mesh, weights=mesh.weights[:, :10])  # fails at the 11th vertex group
+        return dataclasses.replace(mesh, nail=mesh.nail[:-1])  # fails once the mesh has its geometry
 
-    monkeypatch.setattr(rig, "hand_mesh", too_few_bones)
+    monkeypatch.setattr(rig, "hand_mesh", one_nail_short)
     with pytest.raises(api.HandshapeError, match="Add Hand failed half-way: nothing was changed"):
         api.add_hand()
     after = deep_file_state()
