@@ -202,11 +202,12 @@ def test_a_skin_mesh_failing_half_way_leaves_nothing(monkeypatch):
     before = deep_file_state()
     real = rig.hand_mesh
 
-    def one_nail_short(model):
+    def weights_for_a_vertex_too_many(model):
         mesh = real(model)
-        return dataclasses.replace(mesh, nail=mesh.nail[:-1])  # fails once the mesh has its geometry
+        # Fails writing the last weight, once the mesh has its geometry.
+        return dataclasses.replace(mesh, weights=np.vstack([mesh.weights, mesh.weights[-1:]]))
 
-    monkeypatch.setattr(rig, "hand_mesh", one_nail_short)
+    monkeypatch.setattr(rig, "hand_mesh", weights_for_a_vertex_too_many)
     with pytest.raises(api.HandshapeError, match="Add Hand failed half-way: nothing was changed"):
         api.add_hand()
     after = deep_file_state()
