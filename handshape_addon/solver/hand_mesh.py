@@ -1,11 +1,13 @@
 """The hand's display skin: one smooth closed mesh over the capsules, with bone weights.
 
 The surface is the zero level of a smooth union of the model's capsules: each digit's phalanges
-joined by a small fillet (the joints), the metacarpals and the thumb's metacarpal joined by a
-large one (the palm, its thenar and hypothenar sides), a web from the thumb to the index
-knuckle, and the digits joined to the palm by a web-sized fillet. A smooth minimum only grows
-the union, and only where two parts come within the fillet size of each other, so over each
-phalanx's pad the skin is the capsule itself: what the planner measures is what is rendered.
+joined by a small fillet (the joints); the fingers' metacarpals joined by a large one (the palm,
+its hypothenar side the little finger's metacarpal); the thumb's metacarpal (the thenar
+eminence) and a slab across the first web space, from it to the index knuckle, joined to the
+palm by a smaller one; and the digits joined to the palm by a web-sized fillet (the webs between
+the fingers). A smooth minimum only grows the union, and only where two parts come within the
+fillet size of each other, so over each phalanx's pad the skin is the capsule itself: what the
+planner measures is what is rendered.
 
 It is built with the fingers spread (in the rest pose the middle, ring and little capsules
 touch, and one surface over them would web them to their tips), weighted there, and carried
@@ -27,7 +29,7 @@ SPREAD_POSE = {"index_abd": -10.0, "ring_abd": 8.0, "little_abd": 18.0}
 PALM_SEGMENTS = tuple(f"{f}_metacarpal" for f in FINGERS)
 # Sizes as fractions of the middle finger's proximal radius, so a hand of any size looks the same.
 CELL, JOINT_FILLET, PALM_FILLET, THENAR_FILLET, WEB_FILLET = 0.22, 0.3, 1.0, 0.5, 0.7
-THUMB_WEB_RADIUS, THUMB_WEB_FROM = 0.5, 1.0  # the web's thickness; where on the thumb metacarpal it starts
+THUMB_WEB_RADIUS = 0.5  # half the thickness of the web between the thumb and the index
 WEIGHT_BAND, OVERHANG = 0.5, 1.0  # weights fade over this band; a bone reaches past its ends this much less
 # The thumb's base turns the web by up to a right angle: between the thumb's metacarpal and the
 # palm's, weights fade over a wider band.
@@ -61,26 +63,26 @@ def _parts(model, q):
     return parts, web, unit
 
 
-def hand_field(model: HandModel, q, sampler):
-    """The skin's signed distance (negative inside) at the points of `sampler` (implicit.Points or
-    implicit.Grid), in H at joint angles q; where a Grid leaves a capsule out, it is far."""
+def hand_field(model: HandModel, q, grid):
+    """The skin's signed distance (negative inside) on the points of `grid` (an implicit.Grid),
+    in H at joint angles q; where the grid leaves a shape out, it is far."""
     parts, web, unit = _parts(model, q)
     # A capsule is left out where it is further than this from every point that could blend with it.
     palm_reach, digit_reach = 1.25 * PALM_FILLET * unit, 1.25 * WEB_FILLET * unit
     far = 10.0 * palm_reach
-    palm = np.full(sampler.shape, far)
+    palm = np.full(grid.shape, far)
     for s in PALM_SEGMENTS:
-        index, d = sampler.capsule(*parts[s], palm_reach)
+        index, d = grid.capsule(*parts[s], palm_reach)
         palm[index] = implicit.smooth_min(palm[index], d, PALM_FILLET * unit)
     # The thenar side joins the palm with a smaller fillet: the index metacarpal's pad is near.
-    for index, d in (sampler.capsule(*parts["thumb_metacarpal"], palm_reach), sampler.triangle(*web, palm_reach)):
+    for index, d in (grid.capsule(*parts["thumb_metacarpal"], palm_reach), grid.triangle(*web, palm_reach)):
         palm[index] = implicit.smooth_min(palm[index], d, THENAR_FILLET * unit)
-    fingers = np.full(sampler.shape, far)
+    fingers = np.full(grid.shape, far)
     for digit in ("thumb",) + FINGERS:
-        chain = np.full(sampler.shape, far)
+        chain = np.full(grid.shape, far)
         for s in SEGMENTS:
             if s.startswith(digit + "_") and not s.endswith("_metacarpal"):
-                index, d = sampler.capsule(*parts[s], digit_reach)
+                index, d = grid.capsule(*parts[s], digit_reach)
                 chain[index] = implicit.smooth_min(chain[index], d, JOINT_FILLET * unit)
         fingers = np.minimum(fingers, chain)
     return implicit.smooth_min(palm, fingers, WEB_FILLET * unit)

@@ -28,20 +28,6 @@ def triangle_distance(points, a, b, c, radius):
     return np.where(inside, np.abs(height), edges) - radius
 
 
-class Points:
-    """Distances to capsules and slabs at a set of points: all of them."""
-
-    def __init__(self, points):
-        self.points = np.asarray(points, dtype=float)
-        self.shape = self.points.shape[:1]
-
-    def capsule(self, head, tail, radius, reach):
-        return slice(None), capsule_distance(self.points, head, tail, radius)
-
-    def triangle(self, a, b, c, radius, reach):
-        return slice(None), triangle_distance(self.points, a, b, c, radius)
-
-
 class Grid:
     """Distances to capsules and slabs on a regular grid, each only within `reach` of its shape (the
     rest of the grid is further than `reach` from it, which a caller that only needs the field's sign
