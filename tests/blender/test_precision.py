@@ -7,7 +7,7 @@ import pytest
 
 from grasp_checks import TESSELLATION, joint_limits_hold, measure
 from handshape_addon import api
-from handshape_addon.solver.tolerances import GAP_TOL, PENETRATION_TOL
+from handshape_addon.solver.tolerances import GAP_TOL, PENETRATION_TOL, opposition_limit
 
 # Grasped dimension per size (thesis 6.1 and the issue): box and cylinder, sphere.
 SIZES = {"thin": (0.015, 0.02), "medium": (0.04, 0.045), "thick": (0.07, 0.07)}
@@ -37,12 +37,13 @@ def check_grasp(hand, target, grasp):
         assert abs(gap) <= GAP_TOL + TESSELLATION, (bone, gap)
     ok, dof, value = joint_limits_hold(hand)
     assert ok, (dof, value)
-    # Opposition, from the contacts measured here: thumb to the other contacts' centroid.
+    # Opposition, from the contacts measured here: thumb to the other contacts' centroid, within
+    # the friction cone at the default friction (SPEC 3), half a degree for the float32 contacts.
     pts = np.array([c.point for c in best.contacts])
     normals = np.array([c.normal for c in best.contacts])
     line = pts[1:].mean(axis=0) - pts[0]
     line /= np.linalg.norm(line)
-    assert math.degrees(math.acos(np.clip(line @ -normals[0], -1, 1))) <= 20.5
+    assert math.degrees(math.acos(np.clip(line @ -normals[0], -1, 1))) <= math.degrees(opposition_limit(0.5)) + 0.5
     return result
 
 
