@@ -132,37 +132,42 @@ def opposition_library(model: HandModel, grasp: str):
         raise PlanningError(f"the hand model {model.source} has no pose where the thumb opposes the "
                             f"{'index side' if grasp == 'LATERAL' else 'finger pads'}")
     thinner = widths < widths[np.nonzero(square)[1].min()]
-    fi, wi = np.nonzero(square | (thinner & (err <= THIN_OPPOSITION.get(grasp, LIBRARY_OPPOSITION))))
+    # The square poses first, the oblique thin ones after them (templates picks among each apart).
+    fi, wi = (np.concatenate(a) for a in zip(np.nonzero(square), np.nonzero(
+        thinner & (err <= THIN_OPPOSITION.get(grasp, LIBRARY_OPPOSITION)))))
     angles = take(best_angles)[fi, wi]
     q = finger_q[fi].copy()
     q[:, [DOF_INDEX[f"thumb_{d}"] for d in ("tr", "tm", "mcp", "tw", "ip")]] = angles
     direction = take(dirs[:, None].repeat(len(widths), 1))[fi, wi]
     lib = {"q": q, "thumb_contact": take(contact)[fi, wi], "vf": vf[fi], "axis": -direction,
-           "width": widths[wi], "error": err[fi, wi], "variant": variant[fi],
+           "width": widths[wi], "error": err[fi, wi], "variant": variant[fi], "square": int(square.sum()),
            "widest": model.hand_length * np.array([a.get("widest", np.inf) for a in TEMPLATE_ABDUCTION[grasp]])}
     _LIBRARY_CACHE[key] = lib
     return lib
 
 
 def templates(model, grasp, widths, per_variant=5):
-    """Library poses for each width (M): the best-opposed ones within a few millimetres of it,
-    the nearest first among equals."""
+    """Library poses for each width (M): the best-opposed ones within a few millimetres of it;
+    oblique thin ones only where too few square ones are near it."""
     lib = opposition_library(model, grasp)
     widths = np.asarray(widths, float)
     close = np.abs(lib["width"][None] - widths[:, None]) <= 0.1 * widths[:, None] + 3e-3
     variants = np.unique(lib["variant"])
-    share = per_variant
+    share, square = per_variant, lib["square"]
     picks, oks = [], []
     # Every abduction variant gets its share (up to its widest), so spread fingers (large
     # objects), converging and fanned ones (small objects) are all tried.
     for v in variants:
         usable = close & (lib["variant"] == v)[None] & (widths <= lib["widest"][v])[:, None]
         score = np.where(usable, lib["error"][None], np.inf)
-        # Many poses oppose equally well (their error is the cone's tilt): among those, the
-        # nearest in width first, so the pick never depends on where a pose sits in the library.
-        pick = np.lexsort((np.abs(lib["width"][None] - widths[:, None]), score), axis=1)[:, :share]
+        pick = np.argsort(score[:, :square], axis=1)[:, :share]
+        ok = np.isfinite(np.take_along_axis(score, pick, axis=1))
+        if square < len(lib["q"]):
+            thin = square + np.argsort(score[:, square:], axis=1)[:, :share]
+            pick = np.where(ok, pick, thin)
+            ok = np.isfinite(np.take_along_axis(score, pick, axis=1))
         picks.append(pick)
-        oks.append(np.isfinite(np.take_along_axis(score, pick, axis=1)))
+        oks.append(ok)
     pick, ok = np.concatenate(picks, axis=1), np.concatenate(oks, axis=1)
     return {"q": lib["q"][pick], "ok": ok, "thumb_contact": lib["thumb_contact"][pick], "vf": lib["vf"][pick],
             "axis": lib["axis"][pick]}

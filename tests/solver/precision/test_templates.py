@@ -52,11 +52,14 @@ def test_a_key_pinch_takes_thin_objects_obliquely():
         assert aperture_limits(model, grasp)[0] == square_width(model, grasp)
 
 
-def test_equally_opposed_templates_nearest_in_width_first():
+def test_oblique_templates_only_where_no_square_one_is_near():
+    # The square poses pick exactly as they would without the oblique ones; a width too thin
+    # for them takes oblique ones only.
     model = load_model()
     lib = opposition_library(model, "LATERAL")
-    tpl = templates(model, "LATERAL", [0.03])
-    picked = tpl["q"][0][tpl["ok"][0]]
-    rows = [np.flatnonzero((lib["q"] == q).all(axis=1))[0] for q in picked]
-    key = list(zip(lib["error"][rows], np.abs(lib["width"][rows] - 0.03)))
-    assert key == sorted(key)
+    oblique = lib["error"] > LIBRARY_OPPOSITION
+    assert oblique.any() and not oblique[:lib["square"]].any() and oblique[lib["square"]:].all()
+    tpl = templates(model, "LATERAL", [0.003, 0.03])
+    rows = [[np.flatnonzero((lib["q"] == q).all(axis=1))[0] for q in tpl["q"][k][tpl["ok"][k]]] for k in range(2)]
+    assert rows[0] and oblique[rows[0]].all()
+    assert rows[1] and not oblique[rows[1]].any()
