@@ -252,5 +252,7 @@ def settle_finger(model, surface, q, wrist, finger, span=math.radians(8), steps=
         near = bisect(exact, *around(math.radians(2.5)), 7)
         # Beyond a convex edge (a gear's teeth, the ridges of a soup of hulls) the search
         # surface lies up to a few millimetres inside the exact one, so the exact touch may be
-        # outside that bracket: those fingers are bisected on the exact surface over the span.
-        bisect(exact, *around(np.where(near, 0.0, span)), steps)
+        # outside that bracket: those fingers are bisected on the exact surface over the span
+        # (unless it is the search surface itself, which the first bisection already covered).
+        if exact is not surface:
+            bisect(exact, *around(np.where(near, 0.0, span)), steps)
