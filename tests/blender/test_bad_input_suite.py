@@ -195,11 +195,12 @@ def too_large(kind):
 
 
 def too_small(kind):
-    """A sphere 4 mm narrower than the smallest the grasp takes."""
+    """A sphere 4 mm narrower than the smallest the grasp takes, or half as wide where that is
+    under 8 mm (the key pinch takes 4 mm plates)."""
     def spoil(s):
         sphere(spoil.size())(s)
         s.vars["size"] = cm(spoil.size())
-    spoil.size = lambda: limits()[kind][0] - 0.004
+    spoil.size = lambda: limits()[kind][0] - 0.004 if limits()[kind][0] > 0.008 else limits()[kind][0] / 2
     return spoil
 
 
