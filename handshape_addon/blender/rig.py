@@ -183,18 +183,27 @@ def _add_dip_coupling(arm, pb, spec, model):
     var.targets[0].data_path = f'["{DIP_PROPERTY}"]'
 
 
-def _add_skin(context, arm, spec, material, created):
-    verts, faces = capsule_mesh(spec.length, spec.radius)
-    mesh = bpy.data.meshes.new(f"{arm.name} skin {spec.name}")
+def _smooth_child(context, arm, name, verts, faces, materials, created):
+    """A smooth-shaded mesh object `name` with `materials`, linked and parented to the hand; the
+    caller finishes the mesh (mesh.update) once it has written what else it needs."""
+    mesh = bpy.data.meshes.new(name)
     created.append(mesh)
-    mesh.from_pydata([tuple(v) for v in verts], [], faces)
+    mesh.from_pydata(verts, [], faces)
     mesh.polygons.foreach_set("use_smooth", [True] * len(mesh.polygons))
-    mesh.materials.append(material)
-    mesh.update()
-    obj = bpy.data.objects.new(f"{arm.name} skin {spec.name}", mesh)
+    for material in materials:
+        mesh.materials.append(material)
+    obj = bpy.data.objects.new(name, mesh)
     created.append(obj)
     context.collection.objects.link(obj)
     obj.parent = arm
+    return mesh, obj
+
+
+def _add_skin(context, arm, spec, material, created):
+    verts, faces = capsule_mesh(spec.length, spec.radius)
+    mesh, obj = _smooth_child(context, arm, f"{arm.name} skin {spec.name}", [tuple(v) for v in verts], faces,
+                              [material], created)
+    mesh.update()
     obj.parent_type = "BONE"
     obj.parent_bone = spec.name
     # A bone child sits at the bone's tail: move it back so its mesh is in bone space.
@@ -213,19 +222,11 @@ def _add_skin_mesh(context, arm, model, materials, created):
     """The smooth hand mesh, deformed by the armature (Preserve Volume: knuckles keep their
     roundness where a linear blend would pinch them), over the capsules."""
     built = hand_mesh(model)
-    mesh = bpy.data.meshes.new(f"{arm.name} skin")
-    created.append(mesh)
-    mesh.from_pydata(built.verts.tolist(), [], built.faces.tolist())
+    mesh, obj = _smooth_child(context, arm, f"{arm.name} skin", built.verts.tolist(), built.faces.tolist(),
+                              materials, created)
     _write_weights(mesh, built.weights)
-    mesh.polygons.foreach_set("use_smooth", [True] * len(mesh.polygons))
     mesh.polygons.foreach_set("material_index", built.nail.astype(int).tolist())
-    for material in materials:
-        mesh.materials.append(material)
     mesh.update()
-    obj = bpy.data.objects.new(f"{arm.name} skin", mesh)
-    created.append(obj)
-    context.collection.objects.link(obj)
-    obj.parent = arm
     for segment in SEGMENTS:  # group i is column i of the weights
         obj.vertex_groups.new(name=rig_layout.bone_name(segment, model.side))
     modifier = obj.modifiers.new("Armature", "ARMATURE")

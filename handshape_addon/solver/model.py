@@ -305,12 +305,12 @@ def load_model(path=None, hand_length=None, side="RIGHT") -> HandModel:
     if side not in SIDES:
         raise ValueError(f"unknown side {side!r}: use one of {', '.join(SIDES)}")
     try:
-        if path.stat().st_size > MAX_FILE_BYTES:
-            raise OSError
-        version = hashlib.blake2b(path.read_bytes(), digest_size=16).digest()
+        content = path.read_bytes() if path.stat().st_size <= MAX_FILE_BYTES else None
     except OSError:
+        content = None
+    if content is None:
         return _read_model(path, hand_length, side)  # _parse says why it cannot be read
-    return _cached_model(path, version, hand_length, side)
+    return _cached_model(path, hashlib.blake2b(content, digest_size=16).digest(), hand_length, side)
 
 
 @functools.lru_cache(maxsize=16)
