@@ -2,10 +2,13 @@
 
 Nothing here asks the planner. The solid is the union of the mesh's parts: vertices are
 welded by position (an STL's loose triangles become one part again), connected faces make
-a part, and a point is inside a part by ray parity (a vote of three rays; a ray restarts
-10 um past each hit, so a face doubled in place counts once). Normals are never used, so
-flipped faces change nothing. Parity on a part with holes is only an estimate: a ray that
-leaves through a hole is outvoted by the other two.
+a part, and a point is inside a part by ray parity (a majority vote of 15 rays spread evenly over the
+sphere; a ray restarts 10 um past each hit, so a face doubled in place counts once). Normals
+are never used, so flipped faces change nothing. On a part with holes or a fin (an open
+sheet on a closed body) parity is an estimate: the share of rays that cross an odd number of
+times is near the part's generalized winding number there, so the vote says inside where
+the winding number is above one half. Three rays were too few: two that leave through the
+same fin outvote the third.
 """
 import numpy as np
 from mathutils import Vector
@@ -13,7 +16,21 @@ from mathutils.bvhtree import BVHTree
 
 import bpy
 
-RAYS = [Vector(d).normalized() for d in ((0.3141, 0.5926, 0.7416), (-0.7071, 0.1234, 0.5678), (0.2, -0.9, -0.3))]
+
+
+def _spread_directions(n):
+    """n unit vectors in a Fibonacci spiral, turned off the axes (a ray along an axis grazes
+    the faces of axis-aligned boxes)."""
+    k = np.arange(n) + 0.5
+    z = 1.0 - 2.0 * k / n
+    phi = k * np.pi * (3.0 - np.sqrt(5.0)) + 0.3
+    d = np.stack([np.sqrt(1.0 - z * z) * np.cos(phi), np.sqrt(1.0 - z * z) * np.sin(phi), z], axis=1)
+    c, s = np.cos(0.41), np.sin(0.41)
+    d = d @ np.array([[1, 0, 0], [0, c, -s], [0, s, c]]).T
+    return [Vector(v).normalized() for v in d]
+
+
+RAYS = _spread_directions(15)
 # Offsets a point deeper than this must have all inside: the 6 axes and the 8 diagonals.
 BALL = [Vector(d).normalized() for d in [(1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1)]
         + [(x, y, z) for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]]
@@ -97,7 +114,7 @@ class Solid:
                 hits += 1
                 origin = loc + direction * 1e-5
             votes += hits % 2
-        return votes >= 2
+        return 2 * votes > len(RAYS)
 
     def inside(self, point):
         point = np.asarray(point, float)
