@@ -29,6 +29,10 @@ VENVS = {
     # Dask's distributed: the tests of `--scheduler` (the add-on imports it only for that option).
     "bpy50": {"packages": ["bpy==5.0.1", SCIPY, "distributed==2026.11.0"] + TEST_TOOLS, "extras": []},
 }
+# The Khronos glTF validator (the reference implementation, compiled to JavaScript), for the
+# tests of --export-gltf; needs Node.js, which a machine without it skips.
+GLTF_VALIDATOR = "gltf-validator@2.0.0-dev.3.10"
+TOOLS = ROOT / ".tools"
 REAL_BLENDER_CANDIDATES = [ROOT.parent / "shared/tools/real-blender.sh", Path("/work/shared/tools/real-blender.sh")]
 
 
@@ -69,6 +73,23 @@ def ensure_venv(name):
     return venv_python(name)
 
 
+def ensure_gltf_validator():
+    """Install the validator once into .tools/gltf-validator; True when the tests must use it."""
+    folder = TOOLS / "gltf-validator"
+    stamp = folder / "handshape-packages.txt"
+    if stamp.exists() and stamp.read_text() == GLTF_VALIDATOR:
+        return True
+    npm = shutil.which("npm")
+    if npm is None or shutil.which("node") is None:
+        log("Node.js is not installed: the Khronos glTF validator's tests are skipped")
+        return False
+    log(f"installing {GLTF_VALIDATOR} into {folder}")
+    folder.mkdir(parents=True, exist_ok=True)
+    subprocess.run([npm, "install", "--no-audit", "--no-fund", "--prefix", str(folder), GLTF_VALIDATOR], check=True)
+    stamp.write_text(GLTF_VALIDATOR)
+    return True
+
+
 def test_env(name, with_extras=True):
     env = dict(os.environ)
     env.pop("PYTHONPATH", None)
@@ -105,10 +126,11 @@ def cmd_test(args):
         return code
 
     py42, py50 = ensure_venv("bpy42"), ensure_venv("bpy50")
+    tools = {"HANDSHAPE_REQUIRE_TOOLS": "1"} if ensure_gltf_validator() else {}  # installed: a test must find it
     pytest_args = ["-q", "-p", "no:cacheprovider"] + (["-x"] if args.fail_fast else [])
     stage("solver (plain pytest, no bpy)", [py50, "-m", "pytest", *pytest_args, "tests/solver"], test_env("bpy50"))
-    stage("blender tests, bpy 4.2", [py42, "-m", "pytest", *pytest_args, "tests/blender"], test_env("bpy42"))
-    stage("blender tests, bpy 5.0.1", [py50, "-m", "pytest", *pytest_args, "tests/blender"], test_env("bpy50"))
+    stage("blender tests, bpy 4.2", [py42, "-m", "pytest", *pytest_args, "tests/blender"], test_env("bpy42") | tools)
+    stage("blender tests, bpy 5.0.1", [py50, "-m", "pytest", *pytest_args, "tests/blender"], test_env("bpy50") | tools)
     stage("packaging: build linux-x64", [py42, "build.py", "--platform", "linux-x64"], test_env("bpy42"))
     stage("packaging: validate and install into bpy 4.2 without scipy",
           [py42, "-m", "pytest", *pytest_args, "tests/packaging"], test_env("bpy42", with_extras=False))

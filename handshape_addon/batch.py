@@ -19,6 +19,7 @@ import bpy
 from mathutils import Vector
 
 from . import api, pool, records, registration
+from .blender import gltf
 
 # Where a new hand puts the object: in front of its fingers, palm side (hand frame, metres).
 OBJECT_IN_HAND_FRAME = (0.3, 0.05, 0.0)
@@ -117,7 +118,7 @@ def _grasp(hand, target, grasp, task):
     return records.plan_records(hand, target, result, options.keep)
 
 
-def grasp_one(path, grasp, task, output):
+def grasp_one(path, grasp, task, outputs):
     """Grasp one input with one grasp type: the records of its ranks and the times of each stage."""
     times = {}
     start = time.perf_counter()
@@ -138,10 +139,13 @@ def grasp_one(path, grasp, task, output):
         bodies = [{"rank": 1, "valid": False, "reason": str(exc)}]
     times["plan"] = time.perf_counter() - start
     start = time.perf_counter()
-    if output:
-        Path(output).parent.mkdir(parents=True, exist_ok=True)
-        bpy.ops.wm.save_as_mainfile(filepath=str(output))
-        base["blend"] = str(output)
+    blend = outputs.get("blend")
+    if blend:
+        Path(blend).parent.mkdir(parents=True, exist_ok=True)
+        bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+        base["blend"] = str(blend)
+    if outputs.get("gltf") and bodies[0].get("valid"):
+        base["gltf"] = gltf.export_grasp(hand, target, outputs["gltf"])
     times["write"] = time.perf_counter() - start
     base["time"] = times["plan"]
     return [dict(base, **body) for body in bodies], times
@@ -155,7 +159,7 @@ def run_task(task):
     digest = file_hash(path) if path.is_file() else None
     for grasp in task["types"]:
         outputs = task["outputs"].get(grasp, {})
-        lines, times = grasp_one(path, grasp, task, outputs.get("blend"))
+        lines, times = grasp_one(path, grasp, task, outputs)
         for line in lines:
             line.update(hash=digest, times=times)
         yield {"lines": lines}

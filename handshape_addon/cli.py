@@ -3,7 +3,7 @@
     blender -b --command handshape grasp --input scene.blend --object Cup --type TRIPOD \\
         --output out.blend --json out.json --preview out.png
     python -m handshape_addon.cli grasp --input meshes/ --type PINCH,WRAP --fit 5-10cm --jobs 2 \\
-        --timeout 120 --output out/ --json out/grasps.jsonl --resume
+        --timeout 120 --output out/ --json out/grasps.jsonl --resume --export-gltf out/
 
 --input is a .blend (with --object, the mesh to grasp; its scene's hand, or a new one), a mesh
 file (.obj, .stl, .ply, .glb, .gltf) or a folder of them. Each object is grasped in a worker
@@ -70,6 +70,8 @@ def parser():
     g.add_argument("--output", help="the .blend to write (a folder for a folder input)")
     g.add_argument("--json", help="metrics as JSON lines, appended as each object finishes")
     g.add_argument("--preview", help="contact-sheet PNG (a folder for a folder input)")
+    g.add_argument("--export-gltf", metavar="GLB", help="the keyed hand and the object as binary glTF, for a valid "
+                                                        "grasp (a folder for a folder input)")
     g.add_argument("--resume", action="store_true", help="skip the objects and types --json already holds")
     g.add_argument("--timeout", type=float, help="seconds an object may take before it is stopped")
     g.add_argument("--jobs", type=int, default=1, help="worker processes on this machine (default 1)")
@@ -84,7 +86,8 @@ def _outputs(args, path, folder):
     for grasp in args.type:
         suffix = f"_{grasp.lower()}" if len(args.type) > 1 else ""
         files = {}
-        for key, given, ext in (("blend", args.output, ".blend"), ("preview", args.preview, ".png")):
+        for key, given, ext in (("blend", args.output, ".blend"), ("preview", args.preview, ".png"),
+                                ("gltf", args.export_gltf, ".glb")):
             if given and folder:
                 files[key] = str(Path(given) / f"{path.stem}{suffix}{ext}")
             elif given:
