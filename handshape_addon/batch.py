@@ -18,7 +18,7 @@ from pathlib import Path
 import bpy
 from mathutils import Vector
 
-from . import api, pool, records, registration
+from . import api, grip, pool, records, registration
 from .blender import gltf
 
 # Where a new hand puts the object: in front of its fingers, palm side (hand frame, metres).
@@ -103,19 +103,29 @@ def _hand_for(target):
 
 
 def _grasp(hand, target, grasp, task):
-    """Wrap or plan and animate; returns one record body per rank (records.py)."""
+    """Wrap or plan and animate; returns one record body per rank (records.py), with the
+    physics check of each valid one when the task asks for it."""
     frames = task.get("frames")
+    friction = task.get("friction", 0.5)
     if grasp == "WRAP":
         frames = frames or (1, 60)
         result = api.wrap(hand, target, frame_start=frames[0], frame_end=frames[1])
-        return [records.wrap_record(hand, target, result)]
-    frames = frames or (1, 40)
-    options = api.PlanOptions(grasp=grasp, friction=task.get("friction", 0.5), keep=max(task.get("candidates", 1), 1),
-                              seed=task.get("seed", 0))
-    result = api.calculate(hand, target, options)
-    if result.valid:
-        api.animate(hand, frames[0], frames[1])
-    return records.plan_records(hand, target, result, options.keep)
+        bodies, poses = [records.wrap_record(hand, target, result)], [result]
+    else:
+        frames = frames or (1, 40)
+        options = api.PlanOptions(grasp=grasp, friction=friction, keep=max(task.get("candidates", 1), 1),
+                                  seed=task.get("seed", 0))
+        result = api.calculate(hand, target, options)
+        if result.valid:
+            api.animate(hand, frames[0], frames[1])
+        bodies, poses = records.plan_records(hand, target, result, options.keep), result.candidates
+    if task.get("physics"):
+        model = api.model_for(hand)
+        for body, posed in zip(bodies, poses):
+            if body["valid"]:
+                segments = grip.candidate_segments(hand, model, posed.angles, posed.wrist)
+                body.update(records.hold_fields(grip.simulate_segments(hand, target, segments, friction)[0]))
+    return bodies
 
 
 def grasp_one(path, grasp, task, outputs):

@@ -72,6 +72,8 @@ def parser():
     g.add_argument("--preview", help="contact-sheet PNG (a folder for a folder input)")
     g.add_argument("--export-gltf", metavar="GLB", help="the keyed hand and the object as binary glTF, for a valid "
                                                         "grasp (a folder for a folder input)")
+    g.add_argument("--physics", action="store_true",
+                   help="simulate each valid grasp holding its object (Test Grip): holds and per-direction figures")
     g.add_argument("--resume", action="store_true", help="skip the objects and types --json already holds")
     g.add_argument("--timeout", type=float, help="seconds an object may take before it is stopped")
     g.add_argument("--jobs", type=int, default=1, help="worker processes on this machine (default 1)")
@@ -106,7 +108,7 @@ def tasks_of(args, source, done=frozenset()):
         if types:
             tasks.append({"input": str(path), "object": args.object, "types": types, "friction": args.friction,
                           "frames": args.frames, "fit": args.fit, "seed": args.seed, "candidates": args.candidates,
-                          "timeout": args.timeout, "outputs": _outputs(args, path, folder)})
+                          "physics": args.physics, "timeout": args.timeout, "outputs": _outputs(args, path, folder)})
     return tasks
 
 

@@ -14,7 +14,7 @@ from mathutils import Matrix, Vector
 
 from . import api
 from .blender import target as targets
-from .solver import DOF_NAMES, rig_layout
+from .solver import DOF_NAMES, hold, rig_layout
 
 # Points along a touching bone's axis where the wrap's contact with the surface is looked for.
 WRAP_CONTACT_SAMPLES = 9
@@ -102,3 +102,16 @@ def wrap_record(hand, target, result):
             "metrics": {"contact_ratio": float(result.contact_ratio), "max_penetration": float(result.max_penetration)},
             "angles": _angles(result.angles), "wrist": _rows(to_object @ Matrix(result.wrist.tolist())),
             "contacts": _wrap_contacts(hand, target, result, to_object), "warnings": list(result.warnings)}
+
+
+GRAVITY_NAMES = ("+x", "-x", "+y", "-y", "+z", "-z")  # hold.DIRECTIONS, world axes
+
+
+def hold_fields(result):
+    """--physics: whether the grasp holds (SPEC 11) and, per gravity direction, how far the
+    object moved (m) and turned (degrees) in its second."""
+    return {"holds": bool(result.holds), "held_directions": int(result.held_count),
+            "hold_directions": [{"gravity": name, "displacement": _json_number(shift), "rotation_deg": _json_number(turn),
+                                 "held": bool(ok)}
+                                for name, (shift, turn), ok in zip(GRAVITY_NAMES, result.directions, result.held)],
+            "hold_pads": int(result.pads), "hold_seconds": _json_number(result.seconds)}

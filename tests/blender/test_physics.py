@@ -173,3 +173,35 @@ def test_a_ring_collides_as_its_convex_pieces_not_its_hull():
     sideways, along = result.directions[:4], result.directions[4:]
     assert all(shift < hold.MAX_SHIFT for shift, _ in sideways), result.directions
     assert all(shift >= hold.MAX_SHIFT for shift, _ in along), result.directions
+
+
+def test_batch_physics_adds_the_hold_of_each_valid_line(tmp_path):
+    import json
+
+    from handshape_addon import cli
+    bpy.ops.wm.read_homefile(use_empty=True)
+    bpy.ops.mesh.primitive_cylinder_add(radius=0.02, depth=0.1)
+    bpy.ops.wm.obj_export(filepath=str(tmp_path / "can.obj"))
+    bpy.ops.wm.read_homefile(use_empty=True)
+    out = tmp_path / "lines.jsonl"
+    assert cli.command(["grasp", "--input", str(tmp_path / "can.obj"), "--type", "TRIPOD,WRAP", "--candidates", "2",
+                        "--physics", "--json", str(out)]) == 0
+    lines = [json.loads(line) for line in out.read_text().splitlines()]
+    assert [(line["grasp"], line["rank"]) for line in lines] == [("TRIPOD", 1), ("TRIPOD", 2), ("WRAP", 1)]
+    for line in lines:
+        assert line["valid"] and line["hold_pads"] >= 3, line
+        rows = line["hold_directions"]
+        assert [r["gravity"] for r in rows] == ["+x", "-x", "+y", "-y", "+z", "-z"]
+        for r in rows:
+            assert r["held"] == (r["displacement"] < hold.MAX_SHIFT and r["rotation_deg"] < hold.MAX_TURN)
+        assert line["holds"] == all(r["held"] for r in rows)
+        assert line["held_directions"] == sum(r["held"] for r in rows)
+    # The line's figures are Test Grip's: the same pose simulated again gives the same result.
+    bpy.ops.wm.read_homefile(use_empty=True)
+    bpy.ops.wm.obj_import(filepath=str(tmp_path / "can.obj"))
+    can = bpy.context.selected_objects[0]
+    hand = api.add_hand(location=tuple(np.array(can.location) - np.array((0.3, 0.05, 0.0))))
+    wrap = api.wrap(hand, can)
+    again = grip.simulate_segments(hand, can, grip.candidate_segments(hand, api.model_for(hand), wrap.angles,
+                                                                      wrap.wrist), 0.5)[0]
+    assert again.held == [r["held"] for r in lines[2]["hold_directions"]]
