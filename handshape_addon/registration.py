@@ -4,6 +4,7 @@ from bpy.app.handlers import persistent
 
 from . import operators, preferences, properties, ui
 from .blender.target import forget_surfaces
+from .solver.precision import library_cache
 
 MODULES = (properties, preferences, operators, ui)
 
@@ -14,6 +15,14 @@ def _forget_surfaces_on_load(_dummy):
     forget_surfaces()
 
 
+def _cache_folder():
+    """The extension's user folder for data it can rebuild (a checkout's: Blender's user datafiles)."""
+    package = __package__ or ""
+    if package.startswith("bl_ext."):
+        return bpy.utils.extension_path_user(package, path="cache")
+    return bpy.utils.user_resource("DATAFILES", path="handshape/cache")
+
+
 def registered():
     return hasattr(bpy.types.Scene, "handshape")
 
@@ -22,11 +31,13 @@ def register():
     for module in MODULES:
         module.register()
     bpy.app.handlers.load_post.append(_forget_surfaces_on_load)
+    library_cache.set_folder(_cache_folder())
 
 
 def unregister():
     if _forget_surfaces_on_load in bpy.app.handlers.load_post:
         bpy.app.handlers.load_post.remove(_forget_surfaces_on_load)
     forget_surfaces()
+    library_cache.set_folder(None)
     for module in reversed(MODULES):
         module.unregister()

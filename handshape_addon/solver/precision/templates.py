@@ -13,6 +13,7 @@ from ..ik import thumb_ik
 from ..kinematics import forward_kinematics, segment_radius
 from ..model import DOF_INDEX, DOF_NAMES, FINGERS, HandModel
 from ..tolerances import OPPOSITION_CAP
+from . import library_cache
 from .contacts import GRASPS, LATERAL_S, PAD_S, contact_frames, contact_segment, to_right
 
 FINGER_GRID = {"mcp": np.linspace(-10, 90, 11), "pip": np.linspace(0, 110, 12)}
@@ -71,6 +72,11 @@ def cone(axis):
     return np.stack(dirs, axis=1)
 
 
+def forget_libraries():
+    """Drop the libraries this process holds (the disk's stay): the next plan reads or builds them."""
+    _LIBRARY_CACHE.clear()
+
+
 def opposition_library(model: HandModel, grasp: str):
     """Hand poses whose thumb pad opposes the virtual finger (thesis 4.3), over a range of widths.
 
@@ -78,11 +84,23 @@ def opposition_library(model: HandModel, grasp: str):
     flexions), so it is constructed, not sampled: for every finger pose of a grid (MCP and
     PIP shared by the grasping fingers) and every width, the thumb contact is placed at
     that width along directions close to the virtual finger's pad normal, and the thumb's
-    analytic IK decides which direction it can face exactly. Cached per model and grasp.
+    analytic IK decides which direction it can face exactly. Cached per model and grasp, in
+    memory and on disk (library_cache.py).
     """
     key = (model.source, model.hand_length, model.side, grasp)
     if key in _LIBRARY_CACHE:
         return _LIBRARY_CACHE[key]
+    stored = library_cache.load(model, grasp)
+    if stored is not None:
+        _LIBRARY_CACHE[key] = stored
+        return stored
+    lib = _build_library(model, grasp)
+    library_cache.save(model, grasp, lib)
+    _LIBRARY_CACHE[key] = lib
+    return lib
+
+
+def _build_library(model: HandModel, grasp: str):
     fingers = GRASPS[grasp][1:]
     mcp, pip = np.meshgrid(np.radians(FINGER_GRID["mcp"]), np.radians(FINGER_GRID["pip"]), indexing="ij")
     blocks = []
@@ -142,7 +160,6 @@ def opposition_library(model: HandModel, grasp: str):
     lib = {"q": q, "thumb_contact": take(contact)[fi, wi], "vf": vf[fi], "axis": -direction,
            "width": widths[wi], "error": err[fi, wi], "variant": variant[fi], "square": int(square.sum()),
            "widest": model.hand_length * np.array([a.get("widest", np.inf) for a in TEMPLATE_ABDUCTION[grasp]])}
-    _LIBRARY_CACHE[key] = lib
     return lib
 
 
