@@ -104,14 +104,11 @@ def wrap_record(hand, target, result):
             "contacts": _wrap_contacts(hand, target, result, to_object), "warnings": list(result.warnings)}
 
 
-GRAVITY_NAMES = ("+x", "-x", "+y", "-y", "+z", "-z")  # hold.DIRECTIONS, world axes
-
-
 def hold_fields(result):
     """--physics: whether the grasp holds (SPEC 11) and, per gravity direction, how far the
     object moved (m) and turned (degrees) in its second."""
     return {"holds": bool(result.holds), "held_directions": int(result.held_count),
             "hold_directions": [{"gravity": name, "displacement": _json_number(shift), "rotation_deg": _json_number(turn),
                                  "held": bool(ok)}
-                                for name, (shift, turn), ok in zip(GRAVITY_NAMES, result.directions, result.held)],
+                                for name, (shift, turn), ok in zip(hold.DIRECTION_NAMES, result.directions, result.held)],
             "hold_pads": int(result.pads), "hold_seconds": _json_number(result.seconds)}
