@@ -19,8 +19,10 @@ def _grip_box(layout, settings, stored):
     if not stored.tested:
         return
     col = box.column(align=True)
-    col.label(text=f"{'Holds' if stored.holds else 'Slips'}: {stored.held} of 6 directions at friction "
-                   f"{stored.friction:g}", icon="CHECKMARK" if stored.holds else "ERROR")
+    # "Slips: 2 of 6" read as two slips: say what held.
+    col.label(text=f"{'Holds' if stored.holds else 'Slips'}: held {stored.held} of 6 directions",
+              icon="CHECKMARK" if stored.holds else "ERROR")
+    col.label(text=f"friction {stored.friction:g}, gravity for 1 s each")
     figures = direction_figures(stored.shift, stored.turn)
     for chunk in range(0, 6, 2):
         col.label(text="   ".join(figures[chunk:chunk + 2]))
@@ -155,12 +157,13 @@ class HANDSHAPE_PT_results(HandshapePanel, bpy.types.Panel):
             layout.label(text=hs.result_message, icon="ERROR")
         box = layout.box()
         col = box.column(align=True)
-        col.label(text=f"u {cand.u * 1000:.1f} mm   epsilon {cand.epsilon:.3f} (hard contacts {cand.epsilon_hard:.3f})")
-        col.label(text=f"force closure {'yes' if cand.force_closure else 'no'}")
-        col.label(text=f"gap {cand.max_gap * 1000:.2f} mm   penetration {cand.max_penetration * 1000:.2f} mm   "
-                       f"antipodal {cand.antipodal}")
-        col.label(text=f"opposition {max(cand.thumb_opposition, cand.finger_opposition):.1f} deg   "
-                       f"thesis error {cand.thesis_error:.1f} mm")
+        # One or two quantities a row: the default sidebar is about 35 characters wide.
+        col.label(text=f"u {cand.u * 1000:.1f} mm   epsilon {cand.epsilon:.3f}")
+        col.label(text=f"epsilon, hard contacts {cand.epsilon_hard:.3f}")
+        col.label(text=f"force closure {'yes' if cand.force_closure else 'no'}   antipodal {cand.antipodal}")
+        col.label(text=f"gap {cand.max_gap * 1000:.2f} mm   penetration {cand.max_penetration * 1000:.2f} mm")
+        col.label(text=f"opposition {max(cand.thumb_opposition, cand.finger_opposition):.1f} deg")
+        col.label(text=f"thesis error {cand.thesis_error:.1f} mm")
         wrist = cand.wrist
         col.label(text=f"wrist ({wrist[3] * 1000:.0f}, {wrist[7] * 1000:.0f}, {wrist[11] * 1000:.0f}) mm")
         _grip_box(layout, context.scene.handshape, cand.hold)

@@ -30,6 +30,8 @@ def setup():
     hand = api.add_hand()
     api.add_object(shape="CYLINDER", dimensions=(0.04, 0.04, 0.10), location=(0.3, 0.05, 0.0))
     api.calculate(hand, bpy.context.scene.handshape.target, "TRIPOD")
+    # The Results box then shows Test Grip's figures per gravity direction too.
+    api.test_grip(hand, bpy.context.scene.handshape.target)
     for window in bpy.context.window_manager.windows:
         for area in window.screen.areas:
             if area.type == "VIEW_3D":
