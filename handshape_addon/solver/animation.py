@@ -75,13 +75,27 @@ def interpolate(a: Key, b: Key, t):
 
 
 def penetration(model, surface, angles, wrists, samples=5):
-    """Deepest skin penetration (metres, >= 0) of each pose (N,)."""
+    """Deepest skin penetration (metres, >= 0) of each pose (N,).
+
+    Only axis points within their skin radius of the object's bounding box are looked up: the
+    object's solid lies inside its box (outside a mesh's convex hull the winding number is
+    below one half), so a point farther out cannot take its skin into it, and each query of a
+    mesh is a tree search (the reach's poses are mostly far from the object)."""
     heads, tails, radii = capsules(model, angles)
     t = np.linspace(0, 1, samples)
     pts = axis_points(heads, tails, t)
-    world = transform_points(wrists[:, None, None], pts)
-    gap = surface.sdf(world).min(axis=-1) - radii
-    return np.maximum(0.0, -gap.min(axis=-1))
+    world = transform_points(wrists[:, None, None], pts)                 # (N, S, T, 3)
+    reach = np.broadcast_to(radii[:, None], world.shape[:-1])
+    bounds = getattr(surface, "bounds", None)
+    if bounds is None:
+        near = np.ones(world.shape[:-1], bool)
+    else:
+        lo, hi = (np.asarray(b, float) for b in bounds)
+        near = np.linalg.norm(np.maximum(np.maximum(lo - world, world - hi), 0.0), axis=-1) <= reach
+    depth = np.zeros(world.shape[:-1])
+    if near.any():
+        depth[near] = np.maximum(0.0, reach[near] - surface.sdf(world[near]))
+    return depth.max(axis=(1, 2))
 
 
 def segment_clear(model, surface, a: Key, b: Key, margin=0.0):
