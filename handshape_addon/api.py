@@ -14,12 +14,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
-from pathlib import Path
 
 import bpy
 import numpy as np
 
-from . import grip
+from . import characters, grip
 from .blender import keys, pose, preview, primitives, results, rig, target as targets, transaction
 from .blender.bvh import BVHOverlapQuery
 from .characters import character_message, character_model, use_character
@@ -29,6 +28,7 @@ from .solver import wrap as wrap_solver
 from .solver.errors import ModelError, PlanningError, WrapError
 from .solver.model import HandModel
 from .solver.precision import PlanOptions
+from .solver.wrap_keep import wrap_kept_steps
 
 __all__ = ["HandshapeError", "PlanOptions", "add_hand", "add_object", "animate", "apply_candidate", "calculate",
            "calculate_steps", "character_model", "check_hand", "check_local_hand", "clear_target",
@@ -362,19 +362,27 @@ def animate(hand, frame_start=1, frame_end=40, context=None):
 # -- wrap -------------------------------------------------------------------------------------
 
 def wrap(hand, target, approach="PALM_NORMAL", direction=(0.0, 0.0, -1.0), step_degrees=2.0, frame_start=1,
-         frame_end=60, context=None):
+         frame_end=60, context=None, wrist=None):
     """Power grasp (SPEC 4): approach until the skin touches, close joint after joint, key it.
 
-    `direction` (world) is used when approach is CUSTOM: the way the palm travels. Returns
-    the solver's WrapResult (armature space); the result is stored on the hand.
+    `direction` (world) is used when approach is CUSTOM: the way the palm travels. `wrist`
+    MOVE (a Handshape hand's default) places the hand; KEEP (a character's) closes the digits
+    from where the hand is. Returns the solver's WrapResult (armature space; world space for
+    a character); the result is stored on the hand.
     """
-    return progress.run(wrap_steps(hand, target, approach, direction, step_degrees, frame_start, frame_end, context))
+    return progress.run(wrap_steps(hand, target, approach, direction, step_degrees, frame_start, frame_end, context,
+                                   wrist))
 
 
-def _check_wrap_inputs(hand, target, approach, step_degrees, frame_start, frame_end):
+def _check_wrap_inputs(hand, target, approach):
     _check_grasp_inputs(hand, target)
     if approach not in ("PALM_NORMAL", "CUSTOM"):
         raise HandshapeError(f"Unknown approach {approach!r}: use PALM_NORMAL or CUSTOM")
+
+
+def _check_wrap_settings(step_degrees, frame_start, frame_end, wrist):
+    if wrist not in (None, "MOVE", "KEEP"):
+        raise HandshapeError(f"Unknown wrist {wrist!r}: use MOVE or KEEP")
     if not (0.1 <= float(step_degrees) <= 20.0):
         raise HandshapeError(f"Step {step_degrees} degrees is outside 0.1-20")
     if not (isinstance(frame_start, int) and isinstance(frame_end, int)) or \
@@ -394,10 +402,13 @@ def _custom_direction(hand, approach, direction):
 
 
 def wrap_steps(hand, target, approach="PALM_NORMAL", direction=(0.0, 0.0, -1.0), step_degrees=2.0, frame_start=1,
-               frame_end=60, context=None):
+               frame_end=60, context=None, wrist=None):
     """`wrap` as a solve of steps; the scene changes only after the last one, all or nothing."""
     context = _context(context)
-    _check_wrap_inputs(hand, target, approach, step_degrees, frame_start, frame_end)
+    _check_wrap_settings(step_degrees, frame_start, frame_end, wrist)
+    if characters.is_character(hand):
+        return (yield from characters.wrap_steps(hand, target, wrist, step_degrees, frame_start, frame_end, context))
+    _check_wrap_inputs(hand, target, approach)
     custom = _custom_direction(hand, approach, direction)
     model = model_for(hand)
     bpy.context.view_layer.update()
@@ -408,8 +419,9 @@ def wrap_steps(hand, target, approach="PALM_NORMAL", direction=(0.0, 0.0, -1.0),
             0.0, 0.3)
         yield 0.3, "building the contact test"
         query = BVHOverlapQuery(surface, verts, tris, model)
-        result = yield from progress.scaled(wrap_solver.wrap_steps(model, surface, query, custom, step_degrees),
-                                            0.35, 1.0)
+        solve = wrap_kept_steps(model, surface, query, np.array(pose.wrist(hand)), step_degrees) \
+            if wrist == "KEEP" else wrap_solver.wrap_steps(model, surface, query, custom, step_degrees)
+        result = yield from progress.scaled(solve, 0.35, 1.0)
     except WrapError as exc:
         raise HandshapeError(f"Cannot wrap '{target.name}': {exc}") from None
     schedule = animation.wrap_keys(model, result, frame_start, frame_end)
@@ -433,18 +445,5 @@ def test_grip(hand, target, friction=None, key_motion=False, context=None) -> gr
 
 def render_preview(hand, target, filepath, views=("FRONT", "SIDE", "TOP"), context=None):
     """Workbench contact sheet (front, side, top) of the hand and target at the current frame."""
-    context = _context(context)
     _check_grasp_inputs(hand, target)
-    order = [v for v in ("FRONT", "SIDE", "TOP") if v in set(views)]
-    if not order:
-        raise HandshapeError("Pick at least one view: FRONT, SIDE or TOP")
-    path = Path(filepath)
-    if path.suffix.lower() != ".png":
-        raise HandshapeError(f"Preview file {filepath!r} must end in .png")
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise HandshapeError(f"Cannot write the preview to {path}: {exc.strerror} ({exc.filename}): "
-                             "pick another file") from None
-    preview.render_grasp_preview(context, hand, target, str(path), order)
-    return str(path)
+    return preview.render_checked(_context(context), hand, target, filepath, views)

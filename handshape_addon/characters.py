@@ -2,21 +2,36 @@
 
     hand = hs.use_character("rig", "RIGHT")   # the armature becomes the scene's hand
     hand.report   # "Rigify generated rig, right hand: 5 digits, 15 phalanges, 4 metacarpals, ..."
+    hs.wrap(rig, target)   # the digits close from where the animator put the hand (wrist KEEP)
 
 Only a recognised hand changes the scene: the armature is marked as a character hand of
 that side and becomes `Scene.handshape.hand`; every refusal leaves everything as it was.
+A wrap plans in world space with the solver's kinematics on the character's joints
+(`solver.character_hand`) and keys only the rotation channels of the bones the animator
+turns (Rigify's FK controls), in their own rotation modes.
 """
 from __future__ import annotations
 
-import bpy
+from dataclasses import dataclass
 
-from .blender.character import rest_bones, skin_samples
+import bpy
+import numpy as np
+
+from .blender import keys, transaction
+from .blender import target as targets
+from .blender.bvh import BVHOverlapQuery
+from .blender.character import posed_world, rest_bones, rest_world, rotation_channel, skin_samples, turn_bones
 from .errors import HandshapeError, kind_phrase, linked_message, object_mode_message
-from .solver import SIDES
+from .solver import SIDES, animation, progress
+from .solver import wrap as wrap_solver
 from .solver.character import CharacterError, CharacterHand, recognise
-from .solver.character_model import measure
+from .solver.character_hand import bone_rotations, character_model as solver_model, posed_wrist
+from .solver.character_model import CharacterMeasurement, measure
 from .solver.character_names import CONVENTIONS
 from .solver.character_skin import skin_radii
+from .solver.errors import WrapError
+from .solver.model import FINGERS, HandModel
+from .solver.wrap_keep import wrap_kept_steps
 
 LABELS = {c.key: c.label for c in CONVENTIONS}
 
@@ -74,22 +89,123 @@ def use_character(armature_name="", side="RIGHT", context=None) -> CharacterHand
     return found
 
 
-def character_model(armature_name="", side="RIGHT", context=None):
-    """(CharacterMeasurement, {segment: skin radius}, {segment: "mesh" or "lengths"}) of the
-    `side` hand of a character's armature, its radii fitted to the meshes it deforms. Reads
-    only: the scene is not changed."""
-    context = context if context is not None else bpy.context
-    obj, found = _recognised(context, armature_name, side, "Measuring a character's hand")
+def _measured(context, armature_name, side, what):
+    """(CharacterHand, CharacterMeasurement, {segment: radius}, {segment: "mesh" or "lengths"})."""
+    obj, found = _recognised(context, armature_name, side, what)
     try:
         measurement = measure(found)
     except CharacterError as exc:
         raise HandshapeError(f"Armature '{obj.name}': {exc}") from None
     points, weights = skin_samples(obj, {j.bone for j in measurement.joints.values()}, context.scene)
-    return (measurement, *skin_radii(measurement, points, weights))
+    return (found, measurement, *skin_radii(measurement, points, weights))
+
+
+def character_model(armature_name="", side="RIGHT", context=None):
+    """(CharacterMeasurement, {segment: skin radius}, {segment: "mesh" or "lengths"}) of the
+    `side` hand of a character's armature, its radii fitted to the meshes it deforms. Reads
+    only: the scene is not changed."""
+    context = context if context is not None else bpy.context
+    return _measured(context, armature_name, side, "Measuring a character's hand")[1:]
+
+
+def is_character(hand):
+    return hand is not None and hand.type == "ARMATURE" and bool(hand.handshape.character)
+
+
+# The bones a digit's closing turns, parents first: level i holds each digit's i-th moving
+# segment (a finger's metacarpal is part of the palm: the solver never turns it).
+LEVELS = (("thumb_metacarpal",) + tuple(f"{f}_proximal" for f in FINGERS),
+          ("thumb_proximal",) + tuple(f"{f}_middle" for f in FINGERS),
+          ("thumb_distal",) + tuple(f"{f}_distal" for f in FINGERS))
+
+
+@dataclass(frozen=True)
+class CharacterRig:
+    """A character's hand ready to plan with: what was found, measured, and the solver's model."""
+    found: CharacterHand
+    measurement: CharacterMeasurement
+    model: HandModel
+    radii: dict
+
+    def wrist(self, armature):
+        """The hand frame H where the hand bone is posed now (4x4 world)."""
+        return posed_wrist(self.measurement, rest_world(armature, self.found.hand),
+                           posed_world(armature, self.found.hand))
+
+
+def character_rig(hand, context=None, what="Wrap") -> CharacterRig:
+    """The character hand `hand` (set up by use_character) measured and modelled for `what`."""
+    context = context if context is not None else bpy.context
+    found, measurement, radii, _ = _measured(context, hand.name, hand.handshape.side, what)
+    unposed = [found.measured[s] for level in LEVELS for s in level if not found.controls.get(s)]
+    if unposed:
+        verb = "has" if len(unposed) == 1 else "have"
+        raise HandshapeError(f"Armature '{hand.name}': {', '.join(unposed[:3])} {verb} no control bone to key: the "
+                             "rig cannot be posed finger by finger")
+    try:
+        return CharacterRig(found, measurement, solver_model(measurement, radii), radii)
+    except CharacterError as exc:
+        raise HandshapeError(f"Armature '{hand.name}': {exc}") from None
+
+
+def key_schedule(hand, rig: CharacterRig, schedule, frame_start, frame_end):
+    """Key the controls of the digits along a solver schedule (animation.Key: frame, angles, wrist
+    in world), replacing their own rotation keys in the frame range and nothing else."""
+    controls = {s: rig.found.controls[s] for level in LEVELS for s in level}
+    props = {c: rotation_channel(hand.pose.bones[c]) for c in controls.values()}
+    channels = [(f'pose.bones["{c}"].{prop}', i) for c, (prop, n) in props.items() for i in range(n)]
+    keys.clear_range(hand, channels, frame_start, frame_end)
+    rest = {s: rig.found.rest[c].matrix for s, c in controls.items()}
+    previous = None
+    for key in schedule:
+        turns = bone_rotations(rig.model, rig.measurement, key.angles, key.wrist, rest)
+        previous = turn_bones(hand, [{controls[s]: turns[s] for s in level} for level in LEVELS], previous)
+        for c, (prop, _) in props.items():
+            keys.insert(hand, hand.pose.bones[c], prop, key.frame)
+    # Linear keys, as on Handshape's own hand: each joint sweeps only what the closing checked.
+    keys.set_interpolation(hand, channels, frame_start, frame_end, "LINEAR")
+
+
+def _store_wrap(hand, target, result, rig):
+    hs = hand.handshape
+    hs.wrap_target = target.name
+    hs.wrap_contacts = ", ".join(rig.found.measured[s] for s in result.contacts if s in rig.found.measured)
+    hs.wrap_ratio, hs.wrap_penetration = result.contact_ratio, result.max_penetration
+    hs.wrap_message = "; ".join(result.warnings)
+    hs.wrap_hold.tested = False
+
+
+def wrap_steps(hand, target, wrist, step_degrees, frame_start, frame_end, context):
+    """The wrap of a character's hand with its wrist kept: api.wrap_steps for a character."""
+    if wrist == "MOVE":
+        raise HandshapeError(f"'{hand.name}' is a character's hand: its wrap keeps the wrist where the animator put "
+                             "it (wrist KEEP); moving a character's wrist is not supported yet")
+    targets.check_target(target)
+    if not targets.hand_scale_ok(hand)[0]:
+        raise HandshapeError(f"Armature '{hand.name}' is scaled non-uniformly: give it the same scale on X, Y and Z")
+    rig = character_rig(hand, context, "Wrap")
+    context.view_layer.update()
+    start = rig.wrist(hand)
+    yield 0.0, "reading the target"
+    try:
+        surface, (verts, tris) = yield from progress.scaled(targets.surface_steps(
+            hand, target, with_mesh=True, check_size=lambda extents: wrap_solver.check_size(rig.model, extents),
+            space=np.eye(4)), 0.0, 0.3)
+        yield 0.3, "building the contact test"
+        query = BVHOverlapQuery(surface, verts, tris, rig.model)
+        result = yield from progress.scaled(wrap_kept_steps(rig.model, surface, query, start, step_degrees), 0.35, 1.0)
+    except WrapError as exc:
+        raise HandshapeError(f"Cannot wrap '{target.name}' with '{hand.name}': {exc}") from None
+    schedule = animation.wrap_keys(rig.model, result, frame_start, frame_end)
+    with transaction.hand_write(hand, "Wrap", context):
+        key_schedule(hand, rig, schedule, frame_start, frame_end)
+        _store_wrap(hand, target, result, rig)
+        context.scene.frame_set(frame_end)
+    return result
 
 
 def character_message(hand):
     """The refusal for a grasp asked of a character's hand, which only Handshape hands do yet."""
     label = LABELS.get(hand.handshape.character, hand.handshape.character)
     return (f"'{hand.name}' is a character's hand ({label}, {hand.handshape.side.lower()}): Calculate, Show "
-            "Candidate, Animate and Wrap pose Handshape hands only for now: add one with Add Hand")
+            "Candidate and Animate pose Handshape hands only for now (Wrap works on it): add one with Add Hand")

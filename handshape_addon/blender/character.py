@@ -1,11 +1,15 @@
-"""A character's armature as the recogniser reads it: every bone's rest pose in world space.
+"""A character's armature as the recogniser reads it (every bone's rest pose in world space),
+and its controls turned to a pose the solver found.
 
 The rest pose comes from the armature data (`Bone.matrix_local`, which holds the roll), not
-from the pose, so a posed or animated character is read the same; nothing is written.
+from the pose, so a posed or animated character is read the same. Posing writes only the
+rotation channels of the bones it is given (`turn_bones`).
 """
 from __future__ import annotations
 
+import bpy
 import numpy as np
+from mathutils import Matrix
 
 from ..solver.character import RestBone
 
@@ -70,3 +74,59 @@ def skin_samples(armature, bones, scene):
     names = set().union(*(weights for _, weights in parts))
     return np.vstack([p for p, _ in parts]), {
         b: np.concatenate([weights.get(b, np.zeros(len(p))) for p, weights in parts]) for b in names}
+
+
+# -- posing a character's own controls ---------------------------------------------------------
+
+ROTATION_CHANNELS = {"QUATERNION": ("rotation_quaternion", 4), "AXIS_ANGLE": ("rotation_axis_angle", 4)}
+
+
+def rotation_channel(pose_bone):
+    """(data path property, number of channels) a pose bone's rotation mode keys."""
+    return ROTATION_CHANNELS.get(pose_bone.rotation_mode, ("rotation_euler", 3))
+
+
+def posed_world(armature, name):
+    """The evaluated pose of a bone, 4x4 world (the depsgraph must be up to date)."""
+    return _array(armature.matrix_world) @ _array(armature.pose.bones[name].matrix)
+
+
+def rest_world(armature, name):
+    return _array(armature.matrix_world) @ _array(armature.data.bones[name].matrix_local)
+
+
+def _continuous(pose_bone, previous):
+    """Keep a bone's rotation channels continuous with its previous key: the quaternion on the
+    same side as the last (q and -q are one turn, but keys between them would spin the bone)."""
+    if previous is None:
+        return
+    if pose_bone.rotation_mode == "QUATERNION":
+        if pose_bone.rotation_quaternion.dot(previous) < 0:
+            pose_bone.rotation_quaternion = -pose_bone.rotation_quaternion
+    elif pose_bone.rotation_mode != "AXIS_ANGLE":
+        euler = pose_bone.rotation_euler.copy()
+        euler.make_compatible(previous)
+        pose_bone.rotation_euler = euler
+
+
+def turn_bones(armature, levels, previous=None):
+    """Turn bones to world rotations, parents first: `levels` is a list of {bone: 3x3 world}, each
+    level's bones children of the one before (the depsgraph is updated between levels, so a
+    child's turn is set against its parent's new pose). Only the rotation channels change: the
+    location and scale channels are put back as they were. `previous` ({bone: channel value})
+    keeps the channels continuous with the last key; returns the channels' new values."""
+    from_world = Matrix(_array(armature.matrix_world.to_3x3().normalized()).T.tolist())
+    out = {}
+    for level in levels:
+        for name, rotation in level.items():
+            pb = armature.pose.bones[name]
+            location, scale = pb.location.copy(), pb.scale.copy()
+            current = pb.matrix
+            turn = from_world @ Matrix(np.asarray(rotation, float).tolist())
+            pb.matrix = Matrix.LocRotScale(current.translation, turn, current.to_scale())
+            pb.location, pb.scale = location, scale
+            _continuous(pb, (previous or {}).get(name))
+            prop, _ = rotation_channel(pb)
+            out[name] = getattr(pb, prop).copy()
+        bpy.context.view_layer.update()
+    return out

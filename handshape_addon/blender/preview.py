@@ -11,6 +11,7 @@ import bpy
 import numpy as np
 from mathutils import Vector
 
+from ..errors import HandshapeError
 from . import rig
 
 VIEWS = {"FRONT": (0.0, -1.0, 0.0), "SIDE": (1.0, 0.0, 0.0), "TOP": (0.0, 0.0, 1.0)}
@@ -150,3 +151,21 @@ def render_grasp_preview(context, hand, target, filepath, views=("FRONT", "SIDE"
         for owner, attr, value in settings:
             setattr(owner, attr, value)
     return filepath
+
+
+def render_checked(context, hand, target, filepath, views):
+    """`render_grasp_preview` after checking the views and the file (a .png in a folder that
+    can be made): api.render_preview's body; returns the path written."""
+    order = [v for v in ("FRONT", "SIDE", "TOP") if v in set(views)]
+    if not order:
+        raise HandshapeError("Pick at least one view: FRONT, SIDE or TOP")
+    path = Path(filepath)
+    if path.suffix.lower() != ".png":
+        raise HandshapeError(f"Preview file {filepath!r} must end in .png")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise HandshapeError(f"Cannot write the preview to {path}: {exc.strerror} ({exc.filename}): "
+                             "pick another file") from None
+    render_grasp_preview(context, hand, target, str(path), order)
+    return str(path)

@@ -119,15 +119,16 @@ def surface_for(hand, target, depsgraph=None, with_mesh=False, check_size=None):
     return progress.run(surface_steps(hand, target, depsgraph, with_mesh, check_size))
 
 
-def surface_steps(hand, target, depsgraph=None, with_mesh=False, check_size=None):
+def surface_steps(hand, target, depsgraph=None, with_mesh=False, check_size=None, space=None):
     """`surface_for` as a solve (solver/progress.py): a mesh's search structures are built a
     piece at a time, so Esc can stop even a huge one.
 
     `check_size(extents)`, given a mesh's principal extents (largest first) before those
     structures are built, can refuse a size the grasp cannot take at once, even on a
-    million triangles."""
+    million triangles. `space` (4x4 from world), if given, replaces the hand's armature space:
+    a character's hand plans in world space, where its measurements are metres."""
     check_target(target)
-    m = hand_space(hand, target)
+    m = hand_space(hand, target) if space is None else np.asarray(space, float) @ _matrix(target.matrix_world)
     depsgraph = depsgraph or bpy.context.evaluated_depsgraph_get()
     verts, tris = evaluated_triangles(target, depsgraph, m)
     yield 0.1, "reading the mesh"

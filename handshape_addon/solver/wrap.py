@@ -421,6 +421,11 @@ def wrap_steps(model: HandModel, surface, query=None, direction=None, step_degre
     yield 0.05, "approaching"
     wrist = advance_until_contact(model, query, q0, start, palm)
     angles, stops = yield from scaled(close_steps(model, query, wrist, math.radians(step_degrees)), 0.15, 1.0)
+    return wrap_result(model, query, angles, wrist, start, stops, warnings)
+
+
+def wrap_result(model, query, angles, wrist, start, stops, warnings):
+    """The WrapResult of a closed pose: its contacts and deepest penetration measured."""
     heads, tails, radii = placed_capsules(model, angles, wrist)
     gaps = query.gaps(heads, tails, radii)
     touching = [s for s, g in zip(SEGMENTS, gaps) if g <= WRAP_CONTACT_TOL]

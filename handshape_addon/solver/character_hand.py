@@ -1,0 +1,109 @@
+"""A character's hand as the solver's HandModel, and a solver pose as the character's bone
+rotations (SPEC 12). bpy-free.
+
+    model = character_model(measurement, radii)      # the solver's kinematics on the character's joints
+    turns = bone_rotations(model, measurement, q, wrist, bones)   # {segment: 3x3 world}
+
+The plan uses the solver's own kinematic structure and limits (rigs/human_hand.toml): the
+fingers' MCP joints, the thumb's CMC, every segment's length and skin radius come from the
+character, so the capsules sit on its bones. Retargeting is by direction: a segment's frame
+is (x along it, y = z cross x toward the palm, z its flexion axis), posed by the solver and
+at rest measured on the character; its bone turns by the same rotation,
+
+    R_bone_posed = R_segment_posed @ R_segment_rest^T @ R_bone_rest
+
+so its direction is the solver segment's and its flexion axis the solver joint's, whatever
+roll and rest curl the rig's author gave it; each joint then lands where the solver put it.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .character import CharacterError
+from .character_model import CharacterMeasurement
+from .kinematics import SEGMENTS, forward_kinematics
+from .model import DIGITS, FINGERS, FingerModel, HandModel, ThumbModel, load_model
+
+_MIRROR = np.diag([1.0, 1.0, -1.0])
+DIGIT_WORDS = {"index": "index finger", "middle": "middle finger", "ring": "ring finger",
+               "little": "little finger", "thumb": "thumb"}
+
+
+def _in_model(measurement: CharacterMeasurement, point):
+    """A world point in the solver's H coordinates: the right hand's, a left hand mirrored in z
+    (the solver stores the right hand and mirrors its frames for the left)."""
+    h = measurement.to_hand(point)
+    return _MIRROR @ h if measurement.side == "LEFT" else h
+
+
+def _finger(measurement, reference: FingerModel, radii, scale):
+    j = measurement.joints
+    name = reference.name
+    mcp = _in_model(measurement, j[f"{name}_proximal"].head)
+    metacarpal = j.get(f"{name}_metacarpal")
+    # Without a metacarpal bone (Mixamo, the humanoid rigs) the palm's capsule runs from where
+    # the model has the carpometacarpal joint, scaled to the character's hand.
+    base = _in_model(measurement, metacarpal.head) if metacarpal is not None else reference.metacarpal_base * scale
+    palm = radii.get(f"{name}_metacarpal", reference.radii[0] * scale)
+    return FingerModel(name, base, mcp, tuple(j[f"{name}_{s}"].length for s in ("proximal", "middle", "distal")),
+                       (palm,) + tuple(radii[f"{name}_{s}"] for s in ("proximal", "middle", "distal")))
+
+
+def character_model(measurement: CharacterMeasurement, radii: dict, rig_file=None) -> HandModel:
+    """The solver's HandModel on a measured character hand: joints, lengths and `radii`
+    ({segment: metres}) from the character, limits, couplings and the thumb's base axes from
+    the hand model file, which is read at the character's hand length."""
+    missing = [DIGIT_WORDS[d] for d in DIGITS if f"{d}_distal" not in measurement.joints]
+    if missing:
+        raise CharacterError(f"the hand has no {', '.join(missing)}: grasps take five-digit hands for now")
+    reference = load_model(rig_file, side=measurement.side)
+    scale = measurement.hand_length / reference.hand_length
+    fingers = {f: _finger(measurement, reference.fingers[f], radii, scale) for f in FINGERS}
+    j = measurement.joints
+    t = reference.thumb
+    thumb = ThumbModel(_in_model(measurement, j["thumb_metacarpal"].head), t.base_rotation, 0.0,
+                       tuple(j[f"thumb_{s}"].length for s in ("metacarpal", "proximal", "distal")),
+                       tuple(radii[f"thumb_{s}"] for s in ("metacarpal", "proximal", "distal")))
+    return HandModel(source=f"character:{reference.source}", hand_length=measurement.hand_length,
+                     side=measurement.side, fingers=fingers, thumb=thumb,
+                     palm_half_thickness=reference.palm_half_thickness * scale, limits=reference.limits,
+                     dip_per_pip=reference.dip_per_pip, mcp_difference=reference.mcp_difference)
+
+
+def _frame(direction, flexion):
+    """(x, y, z) columns: x along the segment, z its flexion axis made square to it."""
+    x = direction / np.linalg.norm(direction)
+    z = flexion - x * (flexion @ x)
+    z /= np.linalg.norm(z)
+    return np.column_stack([x, np.cross(z, x), z])
+
+
+def rest_frames(measurement: CharacterMeasurement) -> dict:
+    """{segment: 3x3 world} segment frames of the character's rest pose."""
+    return {s: _frame(j.direction, j.flexion) for s, j in measurement.joints.items()}
+
+
+def posed_wrist(measurement: CharacterMeasurement, bone_rest, bone_posed):
+    """The hand frame H (4x4 world) once the hand bone moved from `bone_rest` to `bone_posed`
+    (its 4x4 world matrices); the frame rides on the bone rigidly."""
+    moved = np.asarray(bone_posed, float) @ np.linalg.inv(np.asarray(bone_rest, float))
+    u, _, vt = np.linalg.svd(moved[:3, :3])  # an armature's scale is not the hand's turn
+    rigid = np.eye(4)
+    rigid[:3, :3] = u @ vt
+    rigid[:3, 3] = moved[:3, 3] + (moved[:3, :3] - rigid[:3, :3]) @ measurement.wrist[:3, 3]
+    return rigid @ measurement.wrist
+
+
+def posed_frames(model: HandModel, q, wrist) -> dict:
+    """{segment: 4x4 world} of the solver's segment frames at angles `q`, the hand at `wrist`."""
+    pose = forward_kinematics(model, np.asarray(q, float))
+    return {s: np.asarray(wrist) @ pose.frames[s] for s in SEGMENTS}
+
+
+def bone_rotations(model: HandModel, measurement: CharacterMeasurement, q, wrist, bones: dict) -> dict:
+    """{segment: 3x3 world rotation} of the bones that pose the character at solver angles `q`
+    with the hand frame at `wrist` (world): `bones` maps a segment to its bone's rest axes
+    (3x3 world, orthonormal columns)."""
+    frames = posed_frames(model, q, wrist)
+    rest = rest_frames(measurement)
+    return {s: frames[s][:3, :3] @ rest[s].T @ np.asarray(r, float) for s, r in bones.items()}
