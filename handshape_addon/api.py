@@ -445,5 +445,6 @@ def test_grip(hand, target, friction=None, key_motion=False, context=None) -> gr
 
 def render_preview(hand, target, filepath, views=("FRONT", "SIDE", "TOP"), context=None):
     """Workbench contact sheet (front, side, top) of the hand and target at the current frame."""
-    _check_grasp_inputs(hand, target)
+    if not characters.is_character(hand):  # a character's armature is checked where it is used
+        _check_grasp_inputs(hand, target)
     return preview.render_checked(_context(context), hand, target, filepath, views)

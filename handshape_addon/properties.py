@@ -37,6 +37,11 @@ APPROACH_ITEMS = (
     ("PALM_NORMAL", "Palm Normal", "Palm toward the object, fingers across its long axis"),
     ("CUSTOM", "Custom", "The palm travels along Direction"),
 )
+WRIST_ITEMS = (
+    ("DEFAULT", "Default", "Move a Handshape hand's wrist; keep a character's where the animator put it"),
+    ("MOVE", "Move", "Place the hand: the palm approaches the object until it touches"),
+    ("KEEP", "Keep", "Keep the hand where it is: only the digits close onto the object"),
+)
 SHAPE_ITEMS = (("BOX", "Box", "A box"), ("CYLINDER", "Cylinder", "A cylinder along its local Z"),
                ("SPHERE", "Sphere", "A sphere (uses the X dimension as diameter)"))
 
@@ -84,6 +89,7 @@ class HandshapeSceneSettings(bpy.types.PropertyGroup):
     defaults_applied: BoolProperty(name="Defaults Applied", default=False, options={"HIDDEN"},
                                    description="The add-on preferences were copied into this scene")
     approach: EnumProperty(name="Approach", items=APPROACH_ITEMS, default="PALM_NORMAL")
+    wrist: EnumProperty(name="Wrist", items=WRIST_ITEMS, default="DEFAULT")
     direction: FloatVectorProperty(name="Direction", size=3, subtype="DIRECTION", default=(0.0, 0.0, -1.0))
     step_degrees: FloatProperty(name="Step", description="Closing step before each bisection (degrees)",
                                 default=2.0, min=0.1, max=20.0)

@@ -102,12 +102,13 @@ class HANDSHAPE_PT_grasp(HandshapePanel, bpy.types.Panel):
         op.frame_start, op.frame_end = s.frame_start, s.frame_end
         box = layout.box()
         box.label(text="Power Grasp")
+        box.prop(s, "wrist")
         box.prop(s, "approach")
         if s.approach == "CUSTOM":
             box.prop(s, "direction")
         box.prop(s, "step_degrees")
         op = box.operator("handshape.wrap", icon="HAND")
-        op.approach, op.direction, op.step_degrees = s.approach, s.direction, s.step_degrees
+        op.approach, op.direction, op.step_degrees, op.wrist = s.approach, s.direction, s.step_degrees, s.wrist
         op.frame_start, op.frame_end = s.frame_start, max(s.frame_end, s.frame_start + WRAP_MIN_FRAMES)
 
 

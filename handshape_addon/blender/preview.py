@@ -13,6 +13,8 @@ from mathutils import Vector
 
 from ..errors import HandshapeError
 from . import rig
+from .character import deformed_meshes
+from .target import check_target
 
 VIEWS = {"FRONT": (0.0, -1.0, 0.0), "SIDE": (1.0, 0.0, 0.0), "TOP": (0.0, 0.0, 1.0)}
 MARKER_COLOR = (0.85, 0.1, 0.1, 1.0)
@@ -120,14 +122,15 @@ def render_grasp_preview(context, hand, target, filepath, views=("FRONT", "SIDE"
     Everything else in the scene is hidden from the render while it runs, and restored.
     """
     scene = context.scene
-    skins = list(rig.skins(hand).values())
+    # A character shows the meshes its armature deforms; Handshape's hand its skins.
+    skins = deformed_meshes(hand, scene) if hand.handshape.character else list(rig.skins(hand).values())
     cand = None
     if hand.handshape.candidates and hand.handshape.result_target == target.name:
         cand = hand.handshape.candidates[min(hand.handshape.active_candidate, len(hand.handshape.candidates) - 1)]
     points = [Vector(c.point) for c in cand.contacts] if cand else []
     markers, marker_mesh = _markers(scene, points)
     hidden = {o.name: o.hide_render for o in scene.objects}
-    keep = {hand, target, *rig.rendered(hand), *markers}
+    keep = {hand, target, *skins, *rig.rendered(hand), *markers}
     # Everything render_workbench sets, to put back afterwards.
     settings = [(owner, attr, getattr(owner, attr)) for owner, attrs in (
         (scene.render, ("engine", "resolution_x", "resolution_y", "resolution_percentage", "filepath",
@@ -156,6 +159,7 @@ def render_grasp_preview(context, hand, target, filepath, views=("FRONT", "SIDE"
 def render_checked(context, hand, target, filepath, views):
     """`render_grasp_preview` after checking the views and the file (a .png in a folder that
     can be made): api.render_preview's body; returns the path written."""
+    check_target(target)
     order = [v for v in ("FRONT", "SIDE", "TOP") if v in set(views)]
     if not order:
         raise HandshapeError("Pick at least one view: FRONT, SIDE or TOP")

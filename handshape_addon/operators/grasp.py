@@ -6,7 +6,8 @@ from bpy.props import EnumProperty, FloatProperty, FloatVectorProperty, IntPrope
 
 from .. import api
 from ..errors import kind_phrase, linked_message
-from ..properties import APPROACH_ITEMS, GRASP_ITEMS, RANKING_ITEMS, SHAPE_ITEMS, friction_property, keep_property
+from ..properties import (APPROACH_ITEMS, GRASP_ITEMS, RANKING_ITEMS, SHAPE_ITEMS, WRIST_ITEMS, friction_property,
+                          keep_property)
 from .base import ApiOperator, SteppedOperator, object_mode_poll, stored_grasp_poll, target_poll
 
 
@@ -169,6 +170,7 @@ class HANDSHAPE_OT_wrap(SteppedOperator, bpy.types.Operator):
 
     approach: EnumProperty(name="Approach", items=APPROACH_ITEMS, default="PALM_NORMAL")
     direction: FloatVectorProperty(name="Direction", size=3, subtype="DIRECTION", default=(0.0, 0.0, -1.0))
+    wrist: EnumProperty(name="Wrist", items=WRIST_ITEMS, default="DEFAULT")
     step_degrees: FloatProperty(name="Step", default=2.0, min=0.1, max=20.0,
                                 description="Closing step before each bisection (degrees)")
     frame_start: IntProperty(name="Start", default=1)
@@ -179,7 +181,8 @@ class HANDSHAPE_OT_wrap(SteppedOperator, bpy.types.Operator):
     def steps(self, context):
         s = context.scene.handshape
         return api.wrap_steps(s.hand, s.target, self.approach, tuple(self.direction), self.step_degrees,
-                              self.frame_start, self.frame_end, context)
+                              self.frame_start, self.frame_end, context,
+                              None if self.wrist == "DEFAULT" else self.wrist)
 
     def finish(self, context, result):
         s = context.scene.handshape
