@@ -12,9 +12,10 @@ import math
 import numpy as np
 from mathutils import Matrix, Vector
 
-from . import api
+from . import api, characters
 from .blender import target as targets
-from .solver import DOF_NAMES, hold, rig_layout
+from .solver import DOF_NAMES, SEGMENTS, hold, rig_layout
+from .solver.wrap import placed_capsules
 
 # Points along a touching bone's axis where the wrap's contact with the surface is looked for.
 WRAP_CONTACT_SAMPLES = 9
@@ -77,16 +78,30 @@ def plan_records(hand, target, result, keep):
     return bodies
 
 
-def _wrap_contacts(hand, target, result, to_object):
-    """Where each touching bone meets the surface: the closest surface point to its axis."""
-    surface = targets.surface_for(hand, target)
+def _touching_axes(hand, target, result):
+    """(surface, {segment: (head, tail)}) of the wrap's touching bones, both in the space the wrap
+    was planned in: the armature's for Handshape's hand, world for a character's, whose bones
+    are the solver's capsules (the character's bones are posed onto them)."""
+    if characters.is_character(hand):
+        model = characters.character_rig(hand, what="Recording the wrap").model
+        heads, tails, _ = placed_capsules(model, result.angles, result.wrist)
+        axes = {s: (heads[i], tails[i]) for i, s in enumerate(SEGMENTS)}
+        return targets.surface_for(hand, target, space=np.eye(4)), {s: axes[s] for s in result.contacts}
     to_armature = hand.matrix_world.inverted()
     bones = api.segments(hand)
     side = hand.handshape.side
-    contacts = []
+    axes = {}
     for segment in result.contacts:
         head, tail, _ = bones[rig_layout.bone_name(segment, side)]
-        head, tail = np.array(to_armature @ head), np.array(to_armature @ tail)
+        axes[segment] = (np.array(to_armature @ head), np.array(to_armature @ tail))
+    return targets.surface_for(hand, target), axes
+
+
+def _wrap_contacts(hand, target, result, to_object):
+    """Where each touching bone meets the surface: the closest surface point to its axis."""
+    surface, axes = _touching_axes(hand, target, result)
+    contacts = []
+    for segment, (head, tail) in axes.items():
         samples = head + np.linspace(0.0, 1.0, WRAP_CONTACT_SAMPLES)[:, None] * (tail - head)
         points, normals = surface.closest(samples)
         k = int(np.argmin(np.linalg.norm(points - samples, axis=1)))
@@ -97,6 +112,8 @@ def _wrap_contacts(hand, target, result, to_object):
 def wrap_record(hand, target, result):
     """The record body of a wrap (one rank: the wrap has one result)."""
     to_object = object_from_armature(hand, target)
+    if characters.is_character(hand):  # a character's wrap is planned in world space
+        to_object = to_object @ hand.matrix_world.inverted()
     return {"rank": 1, "valid": True, "contact_ratio": float(result.contact_ratio),
             "penetration": float(result.max_penetration),
             "metrics": {"contact_ratio": float(result.contact_ratio), "max_penetration": float(result.max_penetration)},

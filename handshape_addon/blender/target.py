@@ -111,12 +111,13 @@ def evaluated_triangles(obj, depsgraph, matrix):
     return verts, tris.reshape(-1, 3)
 
 
-def surface_for(hand, target, depsgraph=None, with_mesh=False, check_size=None):
-    """The target as a solver surface in the hand's armature space; raises HandshapeError.
+def surface_for(hand, target, depsgraph=None, with_mesh=False, check_size=None, space=None):
+    """The target as a solver surface in the hand's armature space (or `space`, see
+    surface_steps); raises HandshapeError.
 
     With `with_mesh`, also the evaluated triangles (vertices, triangles) in that space.
     """
-    return progress.run(surface_steps(hand, target, depsgraph, with_mesh, check_size))
+    return progress.run(surface_steps(hand, target, depsgraph, with_mesh, check_size, space))
 
 
 def surface_steps(hand, target, depsgraph=None, with_mesh=False, check_size=None, space=None):

@@ -4,6 +4,7 @@ placed at a cylinder, the digits closed onto it, the keys on the FK finger contr
 Each check measures the character, not the solver: the DEF bones' posed heads and tails
 (what the character's mesh follows) against the solver's capsules and against the cylinder.
 """
+import json
 import math
 
 import addon_utils
@@ -13,7 +14,7 @@ import pytest
 from mathutils import Vector
 
 from blender_helpers import full_state, state_diff
-from handshape_addon import api, characters
+from handshape_addon import api, characters, cli
 from handshape_addon.blender.keys import action_fcurves
 from handshape_addon.errors import HandshapeError
 from handshape_addon.solver.kinematics import SEGMENTS
@@ -132,7 +133,7 @@ def test_rigify_wrap_both_hands_keeps_the_wrist_and_keys_the_fk_controls(rig):
     assert (100.0, 1.0) in keyed(rig)[('pose.bones["f_index.01.R"].rotation_quaternion', 0)]
 
 
-def test_rigify_wrap_refuses_an_object_out_of_reach_and_the_operator_wraps(rig):
+def test_rigify_wrap_refuses_an_object_out_of_reach_and_the_operator_and_cli_wrap(rig, tmp_path):
     crig, target, centre, _ = cylinder_in_palm(rig, "RIGHT", clearance=0.25)
     before = full_state()
     with pytest.raises(HandshapeError, match=r"no digit reaches the object from where the hand is: it is "
@@ -146,5 +147,17 @@ def test_rigify_wrap_refuses_an_object_out_of_reach_and_the_operator_wraps(rig):
     target.location = tuple(centre - wrist[:3, 1] * (0.25 - 0.004))
     bpy.context.view_layer.update()
     assert bpy.context.scene.handshape.hand == rig and bpy.context.scene.handshape.target == target
+    source = tmp_path / "character.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(source), copy=True)
     assert bpy.ops.handshape.wrap(frame_start=1, frame_end=60) == {"FINISHED"}
     assert "DEF-f_middle.03.R" in rig.handshape.wrap_contacts
+    # The command line wraps the scene's character hand too, its record in the object's frame.
+    assert cli.command(["grasp", "--input", str(source), "--type", "WRAP", "--json", str(tmp_path / "out.json"),
+                        "--preview", str(tmp_path / "out.png")]) == 0
+    record = json.loads((tmp_path / "out.json").read_text())
+    assert record["valid"] and record["penetration"] <= 0.5e-3 and record["contact_ratio"] > 0.9
+    touching = {c["segment"] for c in record["contacts"]}
+    assert {f"{d}_distal" for d in ("thumb", "index", "middle", "ring", "little")} <= touching
+    for contact in record["contacts"]:  # on the cylinder's side, in its own frame (axis along z)
+        assert math.hypot(*contact["point"][:2]) == pytest.approx(RADIUS, abs=1e-4)
+    assert (tmp_path / "out.png").stat().st_size > 10000
