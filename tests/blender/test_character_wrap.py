@@ -161,3 +161,29 @@ def test_rigify_wrap_refuses_an_object_out_of_reach_and_the_operator_and_cli_wra
     for contact in record["contacts"]:  # on the cylinder's side, in its own frame (axis along z)
         assert math.hypot(*contact["point"][:2]) == pytest.approx(RADIUS, abs=1e-4)
     assert (tmp_path / "out.png").stat().st_size > 10000
+
+
+def test_wrist_keep_on_a_handshape_hand_closes_the_digits_where_the_hand_is():
+    hand = api.add_hand(location=(0.1, -0.2, 0.3))
+    hand.rotation_euler = (0.3, -0.2, 0.9)
+    bpy.context.view_layer.update()
+    model = api.model_for(hand)
+    wrist = np.array(hand.matrix_world) @ np.array(api.get_wrist(hand))
+    local = np.array([0.45 * model.hand_length, model.palm_half_thickness + RADIUS + 0.004, 0.0])
+    turn = Vector((0.0, 0.0, 1.0)).rotation_difference(Vector(wrist[:3, 2])).to_euler()
+    target = api.add_object(shape="CYLINDER", dimensions=(2 * RADIUS, 2 * RADIUS, HEIGHT),
+                            location=tuple(wrist[:3, :3] @ local + wrist[:3, 3]), rotation=tuple(turn))
+    before = api.get_wrist(hand)
+    result = api.wrap(hand, target, wrist="KEEP")
+    np.testing.assert_allclose(api.get_wrist(hand), before, atol=1e-6)  # keyed where it was, at every key
+    np.testing.assert_allclose(result.wrist, np.array(before), atol=1e-6)
+    for digit in ("index", "middle", "ring", "little"):
+        assert f"{digit}_distal" in result.contacts, digit
+    assert {"thumb_proximal", "thumb_distal"} & set(result.contacts)  # its pad or the phalanx below it
+    assert result.max_penetration <= 0.5e-3
+    target.location = tuple(np.array(target.location) + 0.3 * wrist[:3, 1])
+    with pytest.raises(HandshapeError, match=r"Cannot wrap 'Cylinder': no digit reaches the object from where the "
+                                             r"hand is: it is \d+\.\d cm from the nearest fingertip"):
+        api.wrap(hand, target, wrist="KEEP")
+    with pytest.raises(HandshapeError, match="Unknown wrist 'SIDEWAYS': use MOVE or KEEP"):
+        api.wrap(hand, target, wrist="SIDEWAYS")
