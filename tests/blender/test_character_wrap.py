@@ -187,3 +187,32 @@ def test_wrist_keep_on_a_handshape_hand_closes_the_digits_where_the_hand_is():
         api.wrap(hand, target, wrist="KEEP")
     with pytest.raises(HandshapeError, match="Unknown wrist 'SIDEWAYS': use MOVE or KEEP"):
         api.wrap(hand, target, wrist="SIDEWAYS")
+
+
+def test_mixamo_wrap_scaled_fbx_armature_in_its_own_rotation_modes():
+    """An FBX-imported Mixamo armature (scaled 0.01, turned 90 degrees, no metacarpals): its own
+    finger bones are keyed, the index and thumb in Euler modes, and land on the capsules."""
+    from test_character import mixamo_armature
+
+    rig = mixamo_armature()
+    for name in ("mixamorig:RightHandIndex1", "mixamorig:RightHandIndex2", "mixamorig:RightHandThumb1"):
+        rig.pose.bones[name].rotation_mode = "YZX"
+    crig, target, centre, axis = cylinder_in_palm(rig, "RIGHT")
+    poses = pose_channels(rig)
+    result = api.wrap(rig, target)
+    heads, tails, radii = placed_capsules(crig.model, result.angles, result.wrist)
+    bones = def_capsules(rig, crig)
+    for i, segment in enumerate(SEGMENTS):
+        if segment in bones:
+            head, tail = bones[segment]
+            assert np.linalg.norm(head - heads[i]) < 1e-3 and np.linalg.norm(tail - tails[i]) < 1e-3, segment
+            assert cylinder_gap(head, tail, radii[i], centre, axis) >= -0.5e-3, segment
+    for digit in ("index", "middle", "ring", "little"):
+        assert f"{digit}_distal" in result.contacts, digit
+    controls = set(crig.found.controls.values())
+    after = pose_channels(rig)
+    assert {name for name in after if after[name] != poses[name]} <= controls
+    paths = {path for path, _ in keyed(rig)}
+    assert 'pose.bones["mixamorig:RightHandIndex1"].rotation_euler' in paths
+    assert 'pose.bones["mixamorig:RightHandMiddle1"].rotation_quaternion' in paths
+    assert {path.split('"')[1] for path in paths} == controls
