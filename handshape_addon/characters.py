@@ -205,7 +205,8 @@ def wrap_steps(hand, target, wrist, step_degrees, frame_start, frame_end, contex
 
 
 def character_message(hand):
-    """The refusal for a grasp asked of a character's hand, which only Handshape hands do yet."""
+    """The refusal for what only Handshape hands do yet, asked of a character's hand."""
     label = LABELS.get(hand.handshape.character, hand.handshape.character)
     return (f"'{hand.name}' is a character's hand ({label}, {hand.handshape.side.lower()}): Calculate, Show "
-            "Candidate and Animate pose Handshape hands only for now (Wrap works on it): add one with Add Hand")
+            "Candidate, Animate and Test Grip work on Handshape hands only for now (Wrap works on it, the wrist "
+            "kept): add one with Add Hand")

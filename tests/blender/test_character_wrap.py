@@ -198,6 +198,13 @@ def test_mixamo_wrap_scaled_fbx_armature_in_its_own_rotation_modes():
     for name in ("mixamorig:RightHandIndex1", "mixamorig:RightHandIndex2", "mixamorig:RightHandThumb1"):
         rig.pose.bones[name].rotation_mode = "YZX"
     crig, target, centre, axis = cylinder_in_palm(rig, "RIGHT")
+    bpy.context.view_layer.objects.active = rig
+    bpy.ops.object.mode_set(mode="POSE")
+    before = full_state()
+    with pytest.raises(HandshapeError, match="Wrap"):
+        api.wrap(rig, target)
+    assert not state_diff(before, full_state())
+    bpy.ops.object.mode_set(mode="OBJECT")
     poses = pose_channels(rig)
     result = api.wrap(rig, target)
     heads, tails, radii = placed_capsules(crig.model, result.angles, result.wrist)
