@@ -25,7 +25,7 @@ from .errors import HandshapeError, kind_phrase, linked_message, object_mode_mes
 from .solver import SIDES, animation, progress
 from .solver import wrap as wrap_solver
 from .solver.character import CharacterError, CharacterHand, recognise
-from .solver.character_hand import bone_rotations, character_model as solver_model, posed_wrist
+from .solver.character_hand import bone_rotations, character_model as solver_model, current_angles, posed_wrist
 from .solver.character_model import CharacterMeasurement, measure
 from .solver.character_names import CONVENTIONS
 from .solver.character_skin import skin_radii
@@ -132,6 +132,13 @@ class CharacterRig:
         return posed_wrist(self.measurement, rest_world(armature, self.found.hand),
                            posed_world(armature, self.found.hand))
 
+    def current_angles(self, armature, wrist):
+        """The solver angles nearest the digits' pose now (the deforming bones read)."""
+        bones = {s: self.found.measured[s] for level in LEVELS for s in level}
+        rest = {s: rest_world(armature, b) for s, b in bones.items()}
+        return current_angles(self.model, self.measurement, wrist, rest,
+                              {s: posed_world(armature, b) for s, b in bones.items()})
+
 
 def character_rig(hand, context=None, what="Wrap") -> CharacterRig:
     """The character hand `hand` (set up by use_character) measured and modelled for `what`."""
@@ -186,6 +193,7 @@ def wrap_steps(hand, target, wrist, step_degrees, frame_start, frame_end, contex
     rig = character_rig(hand, context, "Wrap")
     context.view_layer.update()
     start = rig.wrist(hand)
+    current = rig.current_angles(hand, start)
     yield 0.0, "reading the target"
     try:
         surface, (verts, tris) = yield from progress.scaled(targets.surface_steps(
@@ -193,7 +201,8 @@ def wrap_steps(hand, target, wrist, step_degrees, frame_start, frame_end, contex
             space=np.eye(4)), 0.0, 0.3)
         yield 0.3, "building the contact test"
         query = BVHOverlapQuery(surface, verts, tris, rig.model)
-        result = yield from progress.scaled(wrap_kept_steps(rig.model, surface, query, start, step_degrees), 0.35, 1.0)
+        result = yield from progress.scaled(wrap_kept_steps(rig.model, surface, query, start, step_degrees, current),
+                                            0.35, 1.0)
     except WrapError as exc:
         raise HandshapeError(f"Cannot wrap '{target.name}' with '{hand.name}': {exc}") from None
     schedule = animation.wrap_keys(rig.model, result, frame_start, frame_end)

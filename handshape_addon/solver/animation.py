@@ -147,7 +147,7 @@ WRAP_ARRIVAL = 0.3   # the wrap's approach takes this fraction of the frame rang
 def wrap_keys(model, result, frame_start, frame_end):
     """The wrap as keys (SPEC 4 and 5): the approach with the thumb preshaped, then one key
     per closing stop, each joint closing after the one before, as the wrap found them."""
-    q = preshape(model)
+    q = preshape(model) if result.start_angles is None else np.array(result.start_angles, dtype=float)
     span = frame_end - frame_start
     arrive = frame_start + int(round(WRAP_ARRIVAL * span))
     keys = [Key(frame_start, q.copy(), result.start_wrist), Key(arrive, q.copy(), result.wrist)]

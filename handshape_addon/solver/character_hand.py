@@ -107,3 +107,29 @@ def bone_rotations(model: HandModel, measurement: CharacterMeasurement, q, wrist
     frames = posed_frames(model, q, wrist)
     rest = rest_frames(measurement)
     return {s: frames[s][:3, :3] @ rest[s].T @ np.asarray(r, float) for s, r in bones.items()}
+
+
+def _rotation(matrix):
+    """The rotation nearest a 3x3 (an armature's scale taken out)."""
+    u, _, vt = np.linalg.svd(np.asarray(matrix, float)[:3, :3])
+    return u @ vt
+
+
+def current_angles(model: HandModel, measurement: CharacterMeasurement, wrist, rest: dict, posed: dict):
+    """The solver angles (within the limits) whose segment frames come nearest the character's
+    current pose, the inverse of `bone_rotations`: `rest` and `posed` map a segment to its
+    bone's rest and current world matrices (3x3 or 4x4), `wrist` is the hand frame now. A pose
+    the solver's joints cannot take (a twisted finger) comes back as the nearest one they can."""
+    from scipy.optimize import least_squares
+
+    to_hand = np.asarray(wrist, float)[:3, :3].T
+    frames = rest_frames(measurement)
+    wanted = {s: to_hand @ _rotation(posed[s]) @ _rotation(rest[s]).T @ frames[s] for s in posed}
+
+    def residual(q):
+        pose = forward_kinematics(model, q)
+        return np.concatenate([(pose.frames[s][:3, :3] - w).ravel() for s, w in wanted.items()])
+
+    lo, hi = model.limits[:, 0], model.limits[:, 1]
+    start = np.clip(np.zeros(len(lo)), lo + 1e-3, hi - 1e-3)  # inside: a start on a bound can stall there
+    return least_squares(residual, start, bounds=(lo, hi), xtol=1e-12, ftol=1e-12, gtol=1e-12).x

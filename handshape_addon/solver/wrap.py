@@ -102,6 +102,7 @@ class WrapResult:
     contact_ratio: float        # touching phalanges / 14
     max_penetration: float      # metres
     warnings: list = field(default_factory=list)
+    start_angles: np.ndarray | None = None   # the pose the closing starts from; None: preshape()
 
 
 def placed_capsules(model, q, wrist):
@@ -309,15 +310,16 @@ def _touch_in_passing(sweep, swept, lever):
     return float(angle)
 
 
-def close_steps(model: HandModel, query, wrist, step=math.radians(2.0)):
+def close_steps(model: HandModel, query, wrist, step=math.radians(2.0), start=None):
     """Close every joint in JOINT_ORDER from the open pose, a joint per step; returns (angles, stops).
 
     Each joint sweeps toward flexion in steps of at least `step`, longer where the skin is
     far from the object: no point of the moving bones travels farther than the gap it had
     (conservative advancement), so a longer step cannot pass through anything. The first
-    blocked step is bisected back to the contact.
+    blocked step is bisected back to the contact. `start`: the pose to close from (the open
+    preshape by default).
     """
-    q = preshape(model)
+    q = preshape(model) if start is None else np.array(start, dtype=float)
     stops = []
     for n, dof in enumerate(FINGER_JOINTS):
         yield n / len(JOINT_ORDER), f"closing {dof.replace('_', ' ')}"

@@ -92,6 +92,7 @@ def test_rigify_wrap_both_hands_keeps_the_wrist_and_keys_the_fk_controls(rig):
         crig, target, centre, axis = cylinder_in_palm(rig, side)
         hand_before[side] = np.array(rig.matrix_world) @ np.array(rig.pose.bones[f"DEF-hand.{s}"].matrix)
         poses, keys_before = pose_channels(rig), keyed(rig)
+        tips_before = {seg: tail for seg, (_, tail) in def_capsules(rig, crig).items() if seg.endswith("distal")}
         result = api.wrap(rig, target, frame_start=1, frame_end=60)
         controls = {c for c in crig.found.controls.values() if c}
         assert len(controls) == 15 and all(rig.pose.bones[c].rotation_mode == "QUATERNION" for c in controls)
@@ -129,6 +130,14 @@ def test_rigify_wrap_both_hands_keeps_the_wrist_and_keys_the_fk_controls(rig):
             else:
                 assert now[path] == points, path
         assert rig.handshape.wrap_target == target.name and f"DEF-f_index.03.{s}" in rig.handshape.wrap_contacts
+        # The closing starts from the fingers' pose before the wrap, as near as the solver's joints
+        # take it (they flex in planes square to the palm, Rigify's rolled fingers curl a little
+        # out of them: 4 to 9 mm at the tips); the thumb's base rolls out of the palm's way.
+        bpy.context.scene.frame_set(1)
+        tips = {seg: tail for seg, (_, tail) in def_capsules(rig, crig).items() if seg.endswith("distal")}
+        moved = {seg: float(np.linalg.norm(tips[seg] - tips_before[seg])) for seg in tips}
+        assert all(moved[f"{f}_distal"] < 0.012 for f in ("index", "middle", "ring", "little")), moved
+        bpy.context.scene.frame_set(60)
     assert keyed(rig)[('pose.bones["torso"].location', 1)] == theirs[('pose.bones["torso"].location', 1)]
     assert (100.0, 1.0) in keyed(rig)[('pose.bones["f_index.01.R"].rotation_quaternion', 0)]
 

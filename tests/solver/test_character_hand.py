@@ -6,7 +6,7 @@ import pytest
 
 import character_armatures as ca
 from handshape_addon.solver.character import CharacterError, recognise
-from handshape_addon.solver.character_hand import bone_rotations, character_model, posed_wrist
+from handshape_addon.solver.character_hand import bone_rotations, character_model, current_angles, posed_wrist
 from handshape_addon.solver.character_model import measure
 from handshape_addon.solver.character_skin import scaled_radii
 from handshape_addon.solver.errors import WrapError
@@ -115,7 +115,7 @@ def test_wrap_with_the_wrist_kept_says_how_far_the_object_is():
     _, measurement, model = character()
     wrist = measurement.wrist
     with pytest.raises(WrapError, match=r"no digit reaches the object from where the hand is: it is (\d+\.\d) cm "
-                                        r"from the nearest fingertip of the open hand") as caught:
+                                        r"from the nearest fingertip; move the hand closer") as caught:
         wrap_kept(model, palm_cylinder(model, wrist, 0.30), wrist=wrist)
     # The open fingertips lie about in the palm's plane: the skin gap is near the offset.
     assert 20.0 < float(caught.value.args[0].split("it is ")[1].split(" cm")[0]) < 31.0
@@ -127,3 +127,33 @@ def test_a_four_finger_hand_is_refused_for_grasps():
     found = recognise(ca.armature(ca.RIGIFY_METARIG, "RIGHT", digits=("thumb", "index", "middle", "ring")), "RIGHT")
     with pytest.raises(CharacterError, match="the hand has no little finger: grasps take five-digit hands for now"):
         character_model(measure(found), scaled_radii(measure(found)))
+
+
+@pytest.mark.parametrize("side", SIDES)
+def test_current_angles_read_back_a_pose_the_retargeting_wrote(side):
+    found, measurement, model = character(side=side, rolls={"index": 30.0, "thumb": -50.0})
+    rest = {s: found.rest[found.measured[s]].matrix for s in MOVING}
+    rng = np.random.default_rng(11)
+    for q in rng.uniform(model.limits[:, 0], model.limits[:, 1], size=(3, len(DOF_NAMES))):
+        posed = bone_rotations(model, measurement, q, measurement.wrist, rest)
+        read = current_angles(model, measurement, measurement.wrist, rest, posed)
+        assert model.within_limits(read)
+        np.testing.assert_allclose(world_capsules(model, measurement, read)[1],
+                                   world_capsules(model, measurement, q)[1], atol=1e-6)  # every joint back in place
+
+
+def test_wrap_kept_closes_from_the_current_pose_and_opens_a_digit_inside():
+    _, measurement, model = character()
+    wrist = measurement.wrist
+    cylinder = palm_cylinder(model, wrist, 0.004)
+    current = np.zeros(len(DOF_NAMES))
+    current[DOF_NAMES.index("middle_mcp")] = np.radians(20.0)   # clear of the cylinder: it closes on from there
+    current[DOF_NAMES.index("index_mcp")] = np.radians(85.0)    # through it: the index starts open
+    current[DOF_NAMES.index("index_pip")] = np.radians(90.0)
+    result = wrap_kept(model, cylinder, wrist=wrist, current=current)
+    start = result.start_angles
+    assert start[DOF_NAMES.index("middle_mcp")] == pytest.approx(np.radians(20.0))
+    assert start[DOF_NAMES.index("index_mcp")] == 0.0 and start[DOF_NAMES.index("index_pip")] == 0.0
+    for digit in ("thumb",) + FINGERS:
+        assert f"{digit}_distal" in result.contacts, digit
+    assert result.max_penetration <= 0.5e-3
