@@ -11,7 +11,10 @@ import bpy
 import numpy as np
 from mathutils import Vector
 
+from ..errors import HandshapeError
 from . import rig
+from .character import deformed_meshes
+from .target import check_target
 
 VIEWS = {"FRONT": (0.0, -1.0, 0.0), "SIDE": (1.0, 0.0, 0.0), "TOP": (0.0, 0.0, 1.0)}
 MARKER_COLOR = (0.85, 0.1, 0.1, 1.0)
@@ -119,14 +122,15 @@ def render_grasp_preview(context, hand, target, filepath, views=("FRONT", "SIDE"
     Everything else in the scene is hidden from the render while it runs, and restored.
     """
     scene = context.scene
-    skins = list(rig.skins(hand).values())
+    # A character shows the meshes its armature deforms; Handshape's hand its skins.
+    skins = deformed_meshes(hand, scene) if hand.handshape.character else list(rig.skins(hand).values())
     cand = None
     if hand.handshape.candidates and hand.handshape.result_target == target.name:
         cand = hand.handshape.candidates[min(hand.handshape.active_candidate, len(hand.handshape.candidates) - 1)]
     points = [Vector(c.point) for c in cand.contacts] if cand else []
     markers, marker_mesh = _markers(scene, points)
     hidden = {o.name: o.hide_render for o in scene.objects}
-    keep = {hand, target, *rig.rendered(hand), *markers}
+    keep = {hand, target, *skins, *rig.rendered(hand), *markers}
     # Everything render_workbench sets, to put back afterwards.
     settings = [(owner, attr, getattr(owner, attr)) for owner, attrs in (
         (scene.render, ("engine", "resolution_x", "resolution_y", "resolution_percentage", "filepath",
@@ -150,3 +154,22 @@ def render_grasp_preview(context, hand, target, filepath, views=("FRONT", "SIDE"
         for owner, attr, value in settings:
             setattr(owner, attr, value)
     return filepath
+
+
+def render_checked(context, hand, target, filepath, views):
+    """`render_grasp_preview` after checking the views and the file (a .png in a folder that
+    can be made): api.render_preview's body; returns the path written."""
+    check_target(target)
+    order = [v for v in ("FRONT", "SIDE", "TOP") if v in set(views)]
+    if not order:
+        raise HandshapeError("Pick at least one view: FRONT, SIDE or TOP")
+    path = Path(filepath)
+    if path.suffix.lower() != ".png":
+        raise HandshapeError(f"Preview file {filepath!r} must end in .png")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise HandshapeError(f"Cannot write the preview to {path}: {exc.strerror} ({exc.filename}): "
+                             "pick another file") from None
+    render_grasp_preview(context, hand, target, str(path), order)
+    return str(path)
