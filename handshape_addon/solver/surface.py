@@ -293,6 +293,7 @@ def proxy_for(surface: Surface):
     return _PROXIES[surface]
 
 
+EXACT_BAND = 14e-3           # metres from the shell: the thickest capsule (12 mm radius) and 2 to spare
 REGION_PROBES = 16           # nodes of a region off the shell that ask the solid
 MIXED_REGION_PROBES = 512    # when those disagree: the region runs through a hole
 
@@ -301,10 +302,10 @@ class GridProxy(Surface):
     """The fast search stand-in of a mesh: its signed distance on a voxel grid, trilinear.
 
     Built once per plan. Oriented surface samples (spaced well under a voxel) mark the
-    surface voxels and answer `closest`; nodes within a few voxels of them take the signed distance to the
-    nearest sample's tangent plane (accurate to a fraction of a millimetre), farther
-    nodes the Euclidean distance transform of the surface voxels, signed by filling the
-    closed shell. Outside the grid the distance grows with the distance to the grid.
+    surface voxels and answer `closest`; nodes within EXACT_BAND of them take the exact
+    distance to the mesh (so the proxy is within a fraction of a millimetre wherever a skin
+    can touch), farther nodes the Euclidean distance transform of the surface voxels, signed
+    by filling the closed shell. Outside the grid the distance grows with the distance to the grid.
     """
 
     kind = "PROXY"
@@ -330,12 +331,20 @@ class GridProxy(Surface):
         voxels_away = ndimage.distance_transform_edt(~shell)
         far = voxels_away * self.voxel
         grid = np.where(inside, -far, far)
-        band = voxels_away <= 3
+        # Nodes as far out as a capsule's axis lies when its skin touches take the exact
+        # distance to the mesh: the distance transform of the voxels is 2 mm short there, the
+        # nearest sample's tangent plane up to 5 mm short beyond a convex edge, and a skin
+        # gap measured on the proxy would be that far off. Off the shell the fill signs them;
+        # on it (where a tangent plane can be on the wrong side of an edge) the exact surface.
+        band = far <= EXACT_BAND
         nodes = np.argwhere(band)
         xyz = lo + nodes * self.voxel
         self.tree, self.points, self.normals = cKDTree(points), points, normals
-        _, i = self.tree.query(xyz)
-        grid[tuple(nodes.T)] = np.einsum("ij,ij->i", xyz - points[i], normals[i])
+        distance = np.linalg.norm(xyz - exact.closest(xyz)[0], axis=1)
+        on_shell = shell[band]
+        negative = inside[band]
+        negative[on_shell] = exact.sdf(xyz[on_shell]) < 0
+        grid[tuple(nodes.T)] = np.where(negative, -distance, distance)
         self.grid = grid
 
     def _inside_voxels(self, exact, shell):

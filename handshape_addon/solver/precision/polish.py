@@ -46,6 +46,34 @@ SLACK = 0.1e-3
 ANGLE_SLACK = math.radians(0.5)
 
 
+class SmoothClosest:
+    """A mesh's search proxy as the polish sees it: its closest points from the gradient of its
+    distance field, not from the nearest of its surface samples.
+
+    The proxy's own `closest` (the nearest sample's normal and tangent plane) jumps wherever
+    the nearest sample changes face, across an edge or along a curve; the pad-side and
+    opposition terms follow the jump, a forward difference across one reads as a gradient of
+    1e8-1e10, and L-BFGS-B stops on a failed line search within a few iterations (measured on
+    the corpus's 4 cm boxes, soups and gears: 0-16 iterations, penalties 1-40). The gradient
+    (central differences half a voxel wide) of the continuous trilinear field moves
+    continuously, and for an exact distance field it points from the closest point itself."""
+
+    def __init__(self, proxy):
+        self.proxy = proxy
+        self.step = 0.5 * proxy.voxel
+        self.centre_of_mass, self.torque_scale, self.extents = proxy.centre_of_mass, proxy.torque_scale, proxy.extents
+        self.kind = proxy.kind
+
+    def sdf(self, points):
+        return self.proxy.sdf(points)
+
+    def closest(self, points):
+        p = np.asarray(points, float)
+        grad = np.stack([self.proxy.sdf(p + self.step * e) - self.proxy.sdf(p - self.step * e) for e in np.eye(3)], -1)
+        n = grad / np.maximum(np.linalg.norm(grad, axis=-1, keepdims=True), 1e-12)
+        return p - self.proxy.sdf(p)[..., None] * n, n
+
+
 class GraspPenalty:
     """Aimed at the middle of the tolerances: every contact gap, depth and overlap at zero,
     every angle MARGIN inside its tolerance (MARGIN is also the angles' unit)."""
@@ -54,7 +82,9 @@ class GraspPenalty:
     angle_margin = MARGIN
 
     def __init__(self, model, surface, grasp, friction=0.5):
-        self.model, self.surface, self.grasp = model, surface, grasp
+        # A mesh's proxy through SmoothClosest, so that the penalty is continuous.
+        self.model, self.grasp = model, grasp
+        self.surface = SmoothClosest(surface) if getattr(surface, "kind", None) == "PROXY" else surface
         self.opposition_limit = opposition_limit(friction)
         self.digits = GRASPS[grasp]
         self.contact_idx = [SEGMENTS.index(contact_segment(grasp, d)) for d in self.digits]
