@@ -293,7 +293,7 @@ def proxy_for(surface: Surface):
     return _PROXIES[surface]
 
 
-EXACT_BAND = 14e-3           # metres from the shell: the thickest capsule (12 mm radius) and 2 to spare
+EXACT_BAND = 14e-3           # metres from the shell: a touching capsule's axis (radii up to 12 mm) and 2 to spare
 REGION_PROBES = 16           # nodes of a region off the shell that ask the solid
 MIXED_REGION_PROBES = 512    # when those disagree: the region runs through a hole
 
@@ -302,10 +302,10 @@ class GridProxy(Surface):
     """The fast search stand-in of a mesh: its signed distance on a voxel grid, trilinear.
 
     Built once per plan. Oriented surface samples (spaced well under a voxel) mark the
-    surface voxels and answer `closest`; nodes within EXACT_BAND of them take the exact
-    distance to the mesh (so the proxy is within a fraction of a millimetre wherever a skin
-    can touch), farther nodes the Euclidean distance transform of the surface voxels, signed
-    by filling the closed shell. Outside the grid the distance grows with the distance to the grid.
+    surface voxels and answer `closest`; nodes within EXACT_BAND of them take the distance to
+    the nearest sample and its tangent plane (within a fraction of a millimetre of the mesh
+    wherever a skin can touch), farther nodes the Euclidean distance transform of the
+    surface voxels, signed by filling the closed shell. Outside the grid the distance grows with the distance to the grid.
     """
 
     kind = "PROXY"
@@ -331,19 +331,21 @@ class GridProxy(Surface):
         voxels_away = ndimage.distance_transform_edt(~shell)
         far = voxels_away * self.voxel
         grid = np.where(inside, -far, far)
-        # Nodes as far out as a capsule's axis lies when its skin touches take the exact
-        # distance to the mesh: the distance transform of the voxels is 2 mm short there, the
-        # nearest sample's tangent plane up to 5 mm short beyond a convex edge, and a skin
-        # gap measured on the proxy would be that far off. Off the shell the fill signs them;
-        # on it (where a tangent plane can be on the wrong side of an edge) the exact surface.
+        # Nodes as far out as a capsule's axis lies when its skin touches: the distance
+        # transform of the voxels is 2 mm short there. And beyond a convex edge the nearest
+        # sample's tangent plane is up to 5 mm short. The distance to the nearest sample is
+        # right there and at most about half the sample spacing long on a face, where the
+        # plane is right: the larger of the plane's and the sample's (less that half
+        # spacing) is within a fraction of a millimetre of the mesh wherever a skin can touch.
         band = far <= EXACT_BAND
         nodes = np.argwhere(band)
         xyz = lo + nodes * self.voxel
         self.tree, self.points, self.normals = cKDTree(points), points, normals
-        distance = np.linalg.norm(xyz - exact.closest(xyz)[0], axis=1)
-        on_shell = shell[band]
-        negative = inside[band]
-        negative[on_shell] = exact.sdf(xyz[on_shell]) < 0
+        to_sample, i = self.tree.query(xyz)
+        plane = np.einsum("ij,ij->i", xyz - points[i], normals[i])
+        distance = np.maximum(np.abs(plane), to_sample - 0.25 * self.voxel)
+        # Off the shell the fill signs a node; on it, the plane.
+        negative = np.where(shell[band], plane < 0, inside[band])
         grid[tuple(nodes.T)] = np.where(negative, -distance, distance)
         self.grid = grid
 
