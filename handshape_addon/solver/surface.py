@@ -305,7 +305,8 @@ class GridProxy(Surface):
     surface voxels and answer `closest`; nodes within EXACT_BAND of them take the distance to
     the nearest sample and its tangent plane (within a fraction of a millimetre of the mesh
     wherever a skin can touch), farther nodes the Euclidean distance transform of the
-    surface voxels, signed by filling the closed shell. Outside the grid the distance grows with the distance to the grid.
+    surface voxels, signed by filling the closed shell. Outside the grid the distance grows
+    with the distance to the grid.
     """
 
     kind = "PROXY"
