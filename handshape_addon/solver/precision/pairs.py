@@ -42,6 +42,29 @@ def _best_partners(points, normals, w_min, w_max, cos_cone, preferred_min):
     return partner
 
 
+def _squared_thin(surface, thumb, thumb_normal, other, other_normal, width, preferred_min, cos_cone):
+    """Thin pairs' partners moved to where the chord bisects the two inward normals (straight
+    across a plate). Between two sampled points of a 3 mm plate a sample spacing of 0.7 mm
+    tilts the chord 12 degrees off the faces' normal, and the wrist is aligned to the chord:
+    the key pinch's index then meets the plate tilted, with the end of its middle phalanx,
+    and the thumb, aimed across from that end, leaves the friction cone."""
+    thin = np.flatnonzero(width < preferred_min - WIDTH_SLACK)
+    if not len(thin):
+        return other, other_normal, width
+    across = surface.exit_point(thumb[thin], other_normal[thin] - thumb_normal[thin])
+    found = np.isfinite(across).all(axis=1)
+    rows, across = thin[found], across[found]
+    normal = surface.closest(across)[1]
+    w = np.linalg.norm(across - thumb[rows], axis=1)
+    u = (across - thumb[rows]) / np.maximum(w, 1e-12)[:, None]
+    # Only where the new chord is still an opposition pair of the cones and the widths.
+    good = (np.minimum(-np.einsum("ij,ij->i", u, thumb_normal[rows]), np.einsum("ij,ij->i", u, normal)) >= cos_cone)
+    good &= w > 0
+    other, other_normal, width = other.copy(), other_normal.copy(), width.copy()
+    other[rows[good]], other_normal[rows[good]], width[rows[good]] = across[good], normal[good], w[good]
+    return other, other_normal, width
+
+
 def opposition_pairs(surface, rng, w_min, w_max, cone_half_angle, preferred_min=0.0):
     """Up to PAIRS opposition pairs spread over the surface, central ones first; None if none.
     A sample pairs with a partner under `preferred_min` apart only when it has no other, and
@@ -55,6 +78,9 @@ def opposition_pairs(surface, rng, w_min, w_max, cone_half_angle, preferred_min=
     thumb, thumb_normal = points[ok], normals[ok]
     other, other_normal = points[partner[ok]], normals[partner[ok]]
     width = np.linalg.norm(other - thumb, axis=1)
+    if preferred_min > w_min:
+        other, other_normal, width = _squared_thin(surface, thumb, thumb_normal, other, other_normal, width,
+                                                   preferred_min, math.cos(cone_half_angle))
     # Pairs whose chord passes near the centre of mass give small u: try them first, but
     # keep them apart so the candidates differ.
     score = np.linalg.norm((thumb + other) / 2 - surface.centre_of_mass, axis=1)

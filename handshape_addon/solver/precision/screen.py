@@ -24,7 +24,7 @@ def screen(model, surface, grasp, pairs):
     if len(m_idx) == 0:
         return None
     a_obj = normalize(pairs["other"] - pairs["thumb"])[m_idx]                # (N, 3)
-    a_hand = tpl["axis"][m_idx, k_idx]
+    a_hand = tpl["align"][m_idx, k_idx]
     r0 = rotation_between(a_hand, a_obj)                                      # (N, 3, 3)
     # Sampled rolls about the opposition axis, and the two that lay the fingers' spread
     # (the hand's z) along the object's long axis, the way fingers line up on a rod.

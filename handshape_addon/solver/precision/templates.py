@@ -24,6 +24,8 @@ LIBRARY_OPPOSITION = math.radians(12.0)
 # contacts' own opposition and the pad cone, which validation checks. Below those widths its
 # library takes poses up to the opposition cap; the pads' grasps keep the strict limit.
 THIN_OPPOSITION = {"LATERAL": OPPOSITION_CAP}
+LATERAL_PITCH = math.radians(5.0)
+LATERAL_LEAD = 1.0
 CONE_ANGLES = np.radians([0.0, 6.0, 12.0])
 CONE_AZIMUTHS = np.radians(np.arange(0, 360, 45))
 # Fingers beyond the index flex a little more than it, as they do in a natural reach
@@ -101,7 +103,8 @@ def opposition_library(model: HandModel, grasp: str):
     coupled = model.mcp_inequalities_hold(finger_q)
     finger_q, variant = finger_q[coupled], variant[coupled]
     pose = forward_kinematics(model, finger_q)
-    s_mid = LATERAL_S[1] if grasp == "LATERAL" else PAD_S[1]
+    # The key pinch's pitched middle phalanx (LATERAL_PITCH) touches with its distal end.
+    s_mid = LATERAL_LEAD if grasp == "LATERAL" else PAD_S[1]
     pads, outs = [], []
     for f in fingers:
         axis, out = contact_frames(model, grasp, pose, f, s_mid)
@@ -139,7 +142,19 @@ def opposition_library(model: HandModel, grasp: str):
     q = finger_q[fi].copy()
     q[:, [DOF_INDEX[f"thumb_{d}"] for d in ("tr", "tm", "mcp", "tw", "ip")]] = angles
     direction = take(dirs[:, None].repeat(len(widths), 1))[fi, wi]
-    lib = {"q": q, "thumb_contact": take(contact)[fi, wi], "vf": vf[fi], "axis": -direction,
+    # The direction the screen aligns with the pair's chord: the thumb's own for a square
+    # pose; for an oblique thin one the finger side's normal, so that the index lies flat on
+    # a plate (its direction may be 12 degrees off that normal, which at 3 mm moves the
+    # thumb's contact under a millimetre, but would tilt the index's middle phalanx onto its end).
+    align = -direction.copy()
+    align[int(square.sum()):] = -vf_out[fi[int(square.sum()):]]
+    if grasp == "LATERAL":
+        # The index's proximal phalanx is thicker than its middle one: laid flat on a face, the
+        # middle phalanx would push the proximal's end a millimetre into it. Pitched by
+        # LATERAL_PITCH, its distal end leads and the proximal stays clear.
+        along = pose.frames["index_middle"][fi, :3, 0]
+        align = normalize(math.cos(LATERAL_PITCH) * align - math.sin(LATERAL_PITCH) * along)
+    lib = {"q": q, "thumb_contact": take(contact)[fi, wi], "vf": vf[fi], "axis": -direction, "align": align,
            "width": widths[wi], "error": err[fi, wi], "variant": variant[fi], "square": int(square.sum()),
            "widest": model.hand_length * np.array([a.get("widest", np.inf) for a in TEMPLATE_ABDUCTION[grasp]])}
     _LIBRARY_CACHE[key] = lib
@@ -170,4 +185,4 @@ def templates(model, grasp, widths, per_variant=5):
         oks.append(ok)
     pick, ok = np.concatenate(picks, axis=1), np.concatenate(oks, axis=1)
     return {"q": lib["q"][pick], "ok": ok, "thumb_contact": lib["thumb_contact"][pick], "vf": lib["vf"][pick],
-            "axis": lib["axis"][pick]}
+            "axis": lib["axis"][pick], "align": lib["align"][pick]}
