@@ -12,8 +12,9 @@ from ..ik import finger_ik, thumb_ik
 from ..kinematics import digit_frames, segment_length, segment_radius
 from ..model import DOF_INDEX
 from .closing import close_finger, place_idle_fingers
-from .contacts import (AXIS_T, CLEARANCE, GRASPS, LATERAL_S, PAD_S, SAMPLES_PER_SEGMENT, THUMB_COLUMNS, THUMB_TILTS,
-                       contact_segment, finger_columns, rigid_inverse, to_right)
+from .contacts import (AXIS_T, CLEARANCE, GRASPS, LATERAL_S, PAD_S, THUMB_COLUMNS, THUMB_TILTS, contact_segment,
+                       finger_columns, rigid_inverse, to_right)
+from .validate import segment_gaps
 
 
 def digit_clearance(model, surface, digit, q, wrist, skip_segment):
@@ -117,11 +118,16 @@ def solve_thumb(model, q, inv, axis_world, out_world, s_values=None, surface=Non
 
 
 def nearest_on_contact_segment(model, grasp, q, wrist, surface, digit):
-    """Per candidate: the contact segment's axis fraction nearest the surface, and its radius."""
+    """Per candidate: the contact segment's axis point nearest the surface, its fraction along
+    the segment, and its radius. The point is the one validation measures the contact at (a
+    segment lying along a face touches along a line, whose middle that is): the thumb is
+    aimed across from it, and a line's first sample can be a centimetre off its middle."""
     pts, r = contact_axis_points(model, grasp, q, wrist, digit)
-    d = surface.sdf(pts)
-    k = np.argmin(d, axis=1)
-    return pts[np.arange(len(q)), k], k / (SAMPLES_PER_SEGMENT - 1), r
+    head, tail = pts[:, 0], pts[:, -1]
+    _, nearest = segment_gaps(surface, head, tail, r)
+    length = np.linalg.norm(tail - head, axis=1)
+    s = np.einsum("ni,ni->n", nearest - head, tail - head) / np.maximum(length, 1e-12) ** 2
+    return nearest, np.clip(s, 0.0, 1.0), r
 
 
 def contact_axis_points(model, grasp, q, wrist, digit):

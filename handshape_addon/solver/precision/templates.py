@@ -13,7 +13,7 @@ from ..ik import thumb_ik
 from ..kinematics import forward_kinematics, segment_radius
 from ..model import DOF_INDEX, DOF_NAMES, FINGERS, HandModel
 from ..tolerances import OPPOSITION_CAP
-from .contacts import GRASPS, LATERAL_S, PAD_S, contact_frames, contact_segment, to_right
+from .contacts import GRASPS, PAD_S, contact_frames, contact_segment, to_right
 
 FINGER_GRID = {"mcp": np.linspace(-10, 90, 11), "pip": np.linspace(0, 110, 12)}
 LIBRARY_WIDTHS = np.arange(0.004, 0.16, 0.002)
@@ -142,23 +142,30 @@ def opposition_library(model: HandModel, grasp: str):
     q = finger_q[fi].copy()
     q[:, [DOF_INDEX[f"thumb_{d}"] for d in ("tr", "tm", "mcp", "tw", "ip")]] = angles
     direction = take(dirs[:, None].repeat(len(widths), 1))[fi, wi]
-    # The direction the screen aligns with the pair's chord: the thumb's own for a square
-    # pose; for an oblique thin one the finger side's normal, so that the index lies flat on
-    # a plate (its direction may be 12 degrees off that normal, which at 3 mm moves the
-    # thumb's contact under a millimetre, but would tilt the index's middle phalanx onto its end).
-    align = -direction.copy()
-    align[int(square.sum()):] = -vf_out[fi[int(square.sum()):]]
-    if grasp == "LATERAL":
-        # The index's proximal phalanx is thicker than its middle one: laid flat on a face, the
-        # middle phalanx would push the proximal's end a millimetre into it. Pitched by
-        # LATERAL_PITCH, its distal end leads and the proximal stays clear.
-        along = pose.frames["index_middle"][fi, :3, 0]
-        align = normalize(math.cos(LATERAL_PITCH) * align - math.sin(LATERAL_PITCH) * along)
+    align = _alignment(grasp, pose, fi, direction, vf_out, int(square.sum()))
     lib = {"q": q, "thumb_contact": take(contact)[fi, wi], "vf": vf[fi], "axis": -direction, "align": align,
            "width": widths[wi], "error": err[fi, wi], "variant": variant[fi], "square": int(square.sum()),
            "widest": model.hand_length * np.array([a.get("widest", np.inf) for a in TEMPLATE_ABDUCTION[grasp]])}
     _LIBRARY_CACHE[key] = lib
     return lib
+
+
+def _alignment(grasp, pose, fi, direction, vf_out, n_square):
+    """The direction (K, 3) the screen aligns with the pair's chord, per library pose (the
+    finger pose fi, the thumb's direction; the n_square square poses first): the thumb's own
+    for a square pose; for an oblique thin one the finger side's normal, so that the index
+    lies flat on a plate (the thumb's direction may be 12 degrees off that normal, which at
+    3 mm moves the thumb's contact under a millimetre, but would tilt the index's middle
+    phalanx onto its end)."""
+    align = -direction.copy()
+    align[n_square:] = -vf_out[fi[n_square:]]
+    if grasp == "LATERAL":
+        # The index's proximal phalanx is thicker than its middle one: laid flat on a face, the
+        # middle phalanx would push the proximal's end a millimetre into it. Pitched by
+        # LATERAL_PITCH, its distal end leads (LATERAL_LEAD) and the proximal stays clear.
+        along = pose.frames["index_middle"][fi, :3, 0]
+        align = normalize(math.cos(LATERAL_PITCH) * align - math.sin(LATERAL_PITCH) * along)
+    return align
 
 
 def templates(model, grasp, widths, per_variant=5):
