@@ -15,7 +15,9 @@ GRASPS = {
     "LATERAL": ("thumb", "index"),
 }
 PAD_S = (0.3, 0.45, 0.6, 0.75, 0.9)           # contact along the distal phalanx (fraction of its length)
-LATERAL_S = (0.35, 0.5, 0.65)        # along the index middle phalanx for the key pinch
+# Along the index middle phalanx for the key pinch: its distal part, where the pitched
+# phalanx (templates.LATERAL_PITCH) meets a face; the library's poses oppose its middle one.
+LATERAL_S = (0.6, 0.75, 0.9)
 THUMB_TILTS = np.radians([0.0, -10.0, 10.0, -20.0, 20.0])
 SAMPLES_PER_SEGMENT = 9
 MIRROR = np.array([1.0, 1.0, -1.0])
@@ -23,6 +25,10 @@ SEGMENT_INDEX = {s: i for i, s in enumerate(SEGMENTS)}
 SEGMENT_DIGIT = np.array([s.split("_")[0] for s in SEGMENTS])
 AXIS_T = np.linspace(0, 1, SAMPLES_PER_SEGMENT)
 CLEARANCE = 0.5e-3  # extra room for the other phalanges: their gaps are sampled, not exact
+# In a key pinch the object lies along the side of the whole index: its proximal and distal
+# phalanges may touch the face the middle one presses on (LATERAL_PITCH keeps them within a
+# millimetre of it), only not sink into it by more than half the penetration tolerance.
+LATERAL_CLEARANCE = -0.5e-3
 
 
 def finger_columns(finger):

@@ -12,8 +12,8 @@ from ..ik import finger_ik, thumb_ik
 from ..kinematics import digit_frames, segment_length, segment_radius
 from ..model import DOF_INDEX
 from .closing import close_finger, place_idle_fingers
-from .contacts import (AXIS_T, CLEARANCE, GRASPS, LATERAL_S, PAD_S, THUMB_COLUMNS, THUMB_TILTS, contact_segment,
-                       finger_columns, rigid_inverse, to_right)
+from .contacts import (AXIS_T, CLEARANCE, GRASPS, LATERAL_CLEARANCE, LATERAL_S, PAD_S, SAMPLES_PER_SEGMENT,
+                       THUMB_COLUMNS, THUMB_TILTS, contact_segment, finger_columns, rigid_inverse, to_right)
 from .validate import segment_gaps
 
 
@@ -70,8 +70,9 @@ def solve_finger(model, grasp, finger, q, inv, axis_world, out_world, s_values=N
     if surface is not None and usable.any():
         # A pad pressed flat would push the thicker phalanges behind it into the surface.
         check = np.flatnonzero(usable)
+        room = LATERAL_CLEARANCE if segment == "middle" else CLEARANCE
         usable[check] = digit_clearance(model, surface, finger, trial[check], wrist[rows[check]],
-                                         contact_segment(grasp, finger)) > CLEARANCE
+                                         contact_segment(grasp, finger)) > room
     errors = np.full((len(options), n), np.inf)
     errors[opt, rows] = np.where(usable, err, np.inf)
     solutions = np.zeros((len(options), n, 4))
@@ -118,16 +119,19 @@ def solve_thumb(model, q, inv, axis_world, out_world, s_values=None, surface=Non
 
 
 def nearest_on_contact_segment(model, grasp, q, wrist, surface, digit):
-    """Per candidate: the contact segment's axis point nearest the surface, its fraction along
-    the segment, and its radius. The point is the one validation measures the contact at (a
-    segment lying along a face touches along a line, whose middle that is): the thumb is
-    aimed across from it, and a line's first sample can be a centimetre off its middle."""
+    """Per candidate: the contact segment's axis fraction nearest the surface, and its radius."""
     pts, r = contact_axis_points(model, grasp, q, wrist, digit)
-    head, tail = pts[:, 0], pts[:, -1]
-    _, nearest = segment_gaps(surface, head, tail, r)
-    length = np.linalg.norm(tail - head, axis=1)
-    s = np.einsum("ni,ni->n", nearest - head, tail - head) / np.maximum(length, 1e-12) ** 2
-    return nearest, np.clip(s, 0.0, 1.0), r
+    d = surface.sdf(pts)
+    k = np.argmin(d, axis=1)
+    return pts[np.arange(len(q)), k], k / (SAMPLES_PER_SEGMENT - 1), r
+
+
+def measured_contact(model, grasp, q, wrist, surface, digit):
+    """Per candidate: the contact segment's axis point where validation measures its contact:
+    on a segment lying along a face (a line contact) the line's middle, which may be a
+    centimetre from its nearest sample."""
+    pts, r = contact_axis_points(model, grasp, q, wrist, digit)
+    return segment_gaps(surface, pts[:, 0], pts[:, -1], r)[1]
 
 
 def contact_axis_points(model, grasp, q, wrist, digit):
@@ -181,8 +185,10 @@ def refine(model, surface, grasp, c, exact):
                 # Oppose the finger where it actually touches: the thumb goes to where the
                 # finger contact's inward normal leaves the object.
                 f_near, f_s, f_r = nearest_on_contact_segment(model, grasp, q, wrist, measure, digits[1])
-                f_contact, f_normal = measure.closest(f_near)
-                measured[digits[1]] = (f_near, f_s, f_r, f_contact, f_normal)
+                measured[digits[1]] = (f_near, f_s, f_r) + measure.closest(f_near)
+                # Across from where validation will measure the finger's contact (the middle
+                # of a line contact), each digit settling by its nearest point (no deeper one).
+                f_contact, f_normal = measure.closest(measured_contact(model, grasp, q, wrist, measure, digits[1]))
                 across = measure.exit_point(f_contact, -f_normal)
                 ok = np.isfinite(across).all(axis=1)
                 contact = np.where(ok[:, None], across, contact)

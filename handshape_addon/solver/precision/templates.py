@@ -13,7 +13,7 @@ from ..ik import thumb_ik
 from ..kinematics import forward_kinematics, segment_radius
 from ..model import DOF_INDEX, DOF_NAMES, FINGERS, HandModel
 from ..tolerances import OPPOSITION_CAP
-from .contacts import GRASPS, PAD_S, contact_frames, contact_segment, to_right
+from .contacts import GRASPS, LATERAL_S, PAD_S, contact_frames, contact_segment, to_right
 
 FINGER_GRID = {"mcp": np.linspace(-10, 90, 11), "pip": np.linspace(0, 110, 12)}
 LIBRARY_WIDTHS = np.arange(0.004, 0.16, 0.002)
@@ -24,8 +24,7 @@ LIBRARY_OPPOSITION = math.radians(12.0)
 # contacts' own opposition and the pad cone, which validation checks. Below those widths its
 # library takes poses up to the opposition cap; the pads' grasps keep the strict limit.
 THIN_OPPOSITION = {"LATERAL": OPPOSITION_CAP}
-LATERAL_PITCH = math.radians(5.0)
-LATERAL_LEAD = 1.0
+LATERAL_PITCH = math.radians(2.0)
 CONE_ANGLES = np.radians([0.0, 6.0, 12.0])
 CONE_AZIMUTHS = np.radians(np.arange(0, 360, 45))
 # Fingers beyond the index flex a little more than it, as they do in a natural reach
@@ -103,8 +102,7 @@ def opposition_library(model: HandModel, grasp: str):
     coupled = model.mcp_inequalities_hold(finger_q)
     finger_q, variant = finger_q[coupled], variant[coupled]
     pose = forward_kinematics(model, finger_q)
-    # The key pinch's pitched middle phalanx (LATERAL_PITCH) touches with its distal end.
-    s_mid = LATERAL_LEAD if grasp == "LATERAL" else PAD_S[1]
+    s_mid = LATERAL_S[1] if grasp == "LATERAL" else PAD_S[1]
     pads, outs = [], []
     for f in fingers:
         axis, out = contact_frames(model, grasp, pose, f, s_mid)
@@ -162,7 +160,7 @@ def _alignment(grasp, pose, fi, direction, vf_out, n_square):
     if grasp == "LATERAL":
         # The index's proximal phalanx is thicker than its middle one: laid flat on a face, the
         # middle phalanx would push the proximal's end a millimetre into it. Pitched by
-        # LATERAL_PITCH, its distal end leads (LATERAL_LEAD) and the proximal stays clear.
+        # LATERAL_PITCH, its distal end leads and the proximal stays clear.
         along = pose.frames["index_middle"][fi, :3, 0]
         align = normalize(math.cos(LATERAL_PITCH) * align - math.sin(LATERAL_PITCH) * along)
     return align

@@ -56,10 +56,18 @@ def segment_gaps(surface, heads, tails, radii, samples=SAMPLES_PER_SEGMENT):
     # the samples within LINE_CONTACT of the closest one, not whichever came first.
     line = d <= d.min(axis=-1, keepdims=True) + LINE_CONTACT
     t_line = (line * t).sum(axis=-1) / line.sum(axis=-1)
-    tk = np.where(line.sum(axis=-1) > 2, t_line, tk)
+    along_line = line.sum(axis=-1) > 2
+    tk = np.where(along_line, t_line, tk)
     best_pt = heads + (tails - heads) * tk[..., None]
-    best = np.minimum(surface.sdf(best_pt), d.min(axis=-1))
-    return best - radii, best_pt
+    at_best = surface.sdf(best_pt)
+    # Nearest at an end sample (a tilted thumb touching with its tip), the parabola through the
+    # last three samples of a straight flank has no vertex and would leave the contact one
+    # sample (3 mm) short of the end: then the nearest sample is the contact.
+    sampled = ~along_line & (at_best > d.min(axis=-1))
+    if sampled.any():
+        nearest = heads + (tails - heads) * t[np.argmin(d, axis=-1)][..., None]
+        best_pt = np.where(sampled[..., None], nearest, best_pt)
+    return np.minimum(at_best, d.min(axis=-1)) - radii, best_pt
 
 
 def validation_gaps(surface, heads, tails, radii, contact_idx):
