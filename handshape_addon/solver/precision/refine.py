@@ -156,7 +156,10 @@ def refine(model, surface, grasp, c, exact):
     if len(digits) == 2:
         # One finger opposes the thumb: it goes to the far end of the opposition chord.
         r = segment_radius(model, contact_segment(grasp, "index"))
-        solve_finger(model, grasp, "index", q, inv, c["other"] + r * c["other_normal"], c["other_normal"],
+        # The key pinch's index at the fraction its template opposes: its pitch onto the face
+        # (templates.LATERAL_KINDS) is the wrist's, and reaching another fraction would change it.
+        at = c["lead"] if grasp == "LATERAL" else None
+        solve_finger(model, grasp, "index", q, inv, c["other"] + r * c["other_normal"], c["other_normal"], at,
                       surface=surface, wrist=wrist)
     else:
         # Several fingers share the far side (their mean sits on the chord): each closes

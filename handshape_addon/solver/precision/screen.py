@@ -80,7 +80,8 @@ def screen(model, surface, grasp, pairs):
         return None
     n_sel, r_sel = np.array(chosen_n), np.array(chosen_r)
     pair_sel = m_idx[n_sel]
-    return {"q": q[n_sel].copy(), "wrist": wrist[n_sel, r_sel], "thumb": pairs["thumb"][pair_sel],
+    return {"q": q[n_sel].copy(), "wrist": wrist[n_sel, r_sel], "lead": tpl["lead"][m_idx, k_idx][n_sel],
+            "thumb": pairs["thumb"][pair_sel],
             "thumb_normal": pairs["thumb_normal"][pair_sel], "other": pairs["other"][pair_sel],
             "other_normal": pairs["other_normal"][pair_sel], "width": pairs["width"][pair_sel]}
 

@@ -24,7 +24,12 @@ LIBRARY_OPPOSITION = math.radians(12.0)
 # contacts' own opposition and the pad cone, which validation checks. Below those widths its
 # library takes poses up to the opposition cap; the pads' grasps keep the strict limit.
 THIN_OPPOSITION = {"LATERAL": OPPOSITION_CAP}
+# The key pinch's templates: (pitch of the index onto the face, contact fraction along its
+# middle phalanx). Square on a face, as the thumb faces the index's side, at its middle; and
+# pitched 2 degrees, touching with its distal part, the proximal and distal phalanges within
+# a millimetre of the face (the first fits edges and curved faces, the second broad flat ones).
 LATERAL_PITCH = math.radians(2.0)
+LATERAL_KINDS = ((0.0, 0.5), (LATERAL_PITCH, LATERAL_S[1]))
 CONE_ANGLES = np.radians([0.0, 6.0, 12.0])
 CONE_AZIMUTHS = np.radians(np.arange(0, 360, 45))
 # Fingers beyond the index flex a little more than it, as they do in a natural reach
@@ -82,8 +87,31 @@ def opposition_library(model: HandModel, grasp: str):
     analytic IK decides which direction it can face exactly. Cached per model and grasp.
     """
     key = (model.source, model.hand_length, model.side, grasp)
-    if key in _LIBRARY_CACHE:
-        return _LIBRARY_CACHE[key]
+    if key not in _LIBRARY_CACHE:
+        kinds = LATERAL_KINDS if grasp == "LATERAL" else ((0.0, PAD_S[1]),)
+        _LIBRARY_CACHE[key] = _merged([_library(model, grasp, s_mid, pitch) for pitch, s_mid in kinds])
+    return _LIBRARY_CACHE[key]
+
+
+def _merged(libs):
+    """One library of several (each's abduction variants numbered on): every square pose
+    first, then every oblique thin one, as `templates` expects."""
+    if len(libs) == 1:
+        return libs[0]
+    offsets = np.cumsum([0] + [len(lib["widest"]) for lib in libs[:-1]])
+    rows = [np.arange(lib["square"]) for lib in libs] + [np.arange(lib["square"], len(lib["q"])) for lib in libs]
+    parts = libs + libs
+    out = {k: np.concatenate([part[k][r] + (o if k == "variant" else 0) for part, r, o in
+                              zip(parts, rows, np.concatenate([offsets, offsets]))])
+           for k in ("q", "thumb_contact", "vf", "axis", "align", "width", "error", "variant", "lead")}
+    out["square"] = sum(lib["square"] for lib in libs)
+    out["widest"] = np.concatenate([lib["widest"] for lib in libs])
+    return out
+
+
+def _library(model, grasp, s_mid, pitch):
+    """The library of one contact fraction `s_mid` along the virtual finger's segment and one
+    pitch of the key pinch's index onto the face (LATERAL_KINDS)."""
     fingers = GRASPS[grasp][1:]
     mcp, pip = np.meshgrid(np.radians(FINGER_GRID["mcp"]), np.radians(FINGER_GRID["pip"]), indexing="ij")
     blocks = []
@@ -102,7 +130,6 @@ def opposition_library(model: HandModel, grasp: str):
     coupled = model.mcp_inequalities_hold(finger_q)
     finger_q, variant = finger_q[coupled], variant[coupled]
     pose = forward_kinematics(model, finger_q)
-    s_mid = LATERAL_S[1] if grasp == "LATERAL" else PAD_S[1]
     pads, outs = [], []
     for f in fingers:
         axis, out = contact_frames(model, grasp, pose, f, s_mid)
@@ -140,30 +167,29 @@ def opposition_library(model: HandModel, grasp: str):
     q = finger_q[fi].copy()
     q[:, [DOF_INDEX[f"thumb_{d}"] for d in ("tr", "tm", "mcp", "tw", "ip")]] = angles
     direction = take(dirs[:, None].repeat(len(widths), 1))[fi, wi]
-    align = _alignment(grasp, pose, fi, direction, vf_out, int(square.sum()))
-    lib = {"q": q, "thumb_contact": take(contact)[fi, wi], "vf": vf[fi], "axis": -direction, "align": align,
-           "width": widths[wi], "error": err[fi, wi], "variant": variant[fi], "square": int(square.sum()),
-           "widest": model.hand_length * np.array([a.get("widest", np.inf) for a in TEMPLATE_ABDUCTION[grasp]])}
-    _LIBRARY_CACHE[key] = lib
-    return lib
+    align = _alignment(pose, fi, direction, vf_out, int(square.sum()), pitch)
+    return {"q": q, "thumb_contact": take(contact)[fi, wi], "vf": vf[fi], "axis": -direction, "align": align,
+            "width": widths[wi], "error": err[fi, wi], "variant": variant[fi], "square": int(square.sum()),
+            "lead": np.full(len(fi), s_mid),
+            "widest": model.hand_length * np.array([a.get("widest", np.inf) for a in TEMPLATE_ABDUCTION[grasp]])}
 
 
-def _alignment(grasp, pose, fi, direction, vf_out, n_square):
-    """The direction (K, 3) the screen aligns with the pair's chord, per library pose (the
-    finger pose fi, the thumb's direction; the n_square square poses first): the thumb's own
-    for a square pose; for an oblique thin one the finger side's normal, so that the index
-    lies flat on a plate (the thumb's direction may be 12 degrees off that normal, which at
-    3 mm moves the thumb's contact under a millimetre, but would tilt the index's middle
-    phalanx onto its end)."""
+def _alignment(pose, fi, direction, vf_out, n_square, pitch):
+    """The direction (K, 3) the screen aligns with the pair's chord, per library pose (finger
+    pose fi, the thumb's direction; the n_square square poses first): the thumb's own, or
+    with a `pitch` (a key pinch's, LATERAL_KINDS) the index side's normal turned by it.
+
+    The index's proximal phalanx is thicker than its middle one: laid flat on a face, the
+    middle phalanx would push the proximal's end a millimetre into it; pitched, its distal
+    end leads and the proximal stays clear. For an oblique thin pose the side's normal, not
+    the thumb's direction (up to 12 degrees off it, which at 3 mm moves the thumb's contact
+    under a millimetre but would tilt the index onto its end)."""
+    if pitch == 0.0:
+        return -direction
     align = -direction.copy()
     align[n_square:] = -vf_out[fi[n_square:]]
-    if grasp == "LATERAL":
-        # The index's proximal phalanx is thicker than its middle one: laid flat on a face, the
-        # middle phalanx would push the proximal's end a millimetre into it. Pitched by
-        # LATERAL_PITCH, its distal end leads and the proximal stays clear.
-        along = pose.frames["index_middle"][fi, :3, 0]
-        align = normalize(math.cos(LATERAL_PITCH) * align - math.sin(LATERAL_PITCH) * along)
-    return align
+    along = pose.frames["index_middle"][fi, :3, 0]
+    return normalize(math.cos(pitch) * align - math.sin(pitch) * along)
 
 
 def templates(model, grasp, widths, per_variant=5):
@@ -190,4 +216,4 @@ def templates(model, grasp, widths, per_variant=5):
         oks.append(ok)
     pick, ok = np.concatenate(picks, axis=1), np.concatenate(oks, axis=1)
     return {"q": lib["q"][pick], "ok": ok, "thumb_contact": lib["thumb_contact"][pick], "vf": lib["vf"][pick],
-            "axis": lib["axis"][pick], "align": lib["align"][pick]}
+            "axis": lib["axis"][pick], "align": lib["align"][pick], "lead": lib["lead"][pick]}
