@@ -25,11 +25,11 @@ LIBRARY_OPPOSITION = math.radians(12.0)
 # library takes poses up to the opposition cap; the pads' grasps keep the strict limit.
 THIN_OPPOSITION = {"LATERAL": OPPOSITION_CAP}
 # The key pinch's templates: (pitch of the index onto the face, contact fraction along its
-# middle phalanx). Square on a face, as the thumb faces the index's side, at its middle; and
-# pitched 2 degrees, touching with its distal part, the proximal and distal phalanges within
-# a millimetre of the face (the first fits edges and curved faces, the second broad flat ones).
-LATERAL_PITCH = math.radians(2.0)
-LATERAL_KINDS = ((0.0, 0.5), (LATERAL_PITCH, LATERAL_S[1]))
+# middle phalanx). Square on a face, as the thumb faces the index's side, at its middle (edges,
+# curved faces); pitched 2 degrees onto its distal part, the proximal and distal phalanges
+# within a millimetre of a broad flat face; and pitched 5 degrees onto its distal end, the
+# proximal clear by a millimetre more (a thin plate's or a gear's face, faceted hulls).
+LATERAL_KINDS = ((0.0, 0.5), (LATERAL_PITCH, LATERAL_S[1]), (math.radians(5.0), 1.0))
 CONE_ANGLES = np.radians([0.0, 6.0, 12.0])
 CONE_AZIMUTHS = np.radians(np.arange(0, 360, 45))
 # Fingers beyond the index flex a little more than it, as they do in a natural reach
