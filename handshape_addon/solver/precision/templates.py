@@ -29,6 +29,7 @@ THIN_OPPOSITION = {"LATERAL": OPPOSITION_CAP}
 # curved faces); pitched 2 degrees onto its distal part, the proximal and distal phalanges
 # within a millimetre of a broad flat face; and pitched 5 degrees onto its distal end, the
 # proximal clear by a millimetre more (a thin plate's or a gear's face, faceted hulls).
+LATERAL_PITCH = math.radians(2.0)
 LATERAL_KINDS = ((0.0, 0.5), (LATERAL_PITCH, LATERAL_S[1]), (math.radians(5.0), 1.0))
 CONE_ANGLES = np.radians([0.0, 6.0, 12.0])
 CONE_AZIMUTHS = np.radians(np.arange(0, 360, 45))
