@@ -49,6 +49,10 @@ def screen(model, surface, grasp, pairs):
     # Best pairs first (they were sorted by u), then the most clearance; a few rolls per pair.
     # The pairs are measured a few at a time, in that order, until enough poses are chosen.
     chosen_n, chosen_r, per_pair = [], [], Counter()
+    # The library's kinds (the key pinch's pitches, told apart by their contact fraction) share
+    # each pair's places: the one clearest of the object is not always the one that fits.
+    kind = np.unique(tpl["lead"], return_inverse=True)[1].reshape(tpl["lead"].shape)[m_idx, k_idx]
+    quota = max(1, ROLLS_PER_PAIR // (kind.max() + 1))
     pair_ids = np.unique(m_idx)
     step = -(-SCREENED // 4)
     for start in range(0, len(pair_ids), step):
@@ -67,11 +71,11 @@ def screen(model, surface, grasp, pairs):
         keep = clearance > -SCREEN_DEPTH
         n_k, r_k, c_k = n_c[keep], r_c[keep], clearance[keep]
         for o in np.lexsort((-c_k, m_idx[n_k])):
-            pair = m_idx[n_k[o]]
-            if per_pair[pair] < ROLLS_PER_PAIR:
+            slot = (m_idx[n_k[o]], kind[n_k[o]])
+            if per_pair[slot] < quota:
                 chosen_n.append(n_k[o])
                 chosen_r.append(r_k[o])
-                per_pair[pair] += 1
+                per_pair[slot] += 1
             if len(chosen_n) == SCREENED:
                 break
         if len(chosen_n) == SCREENED:
