@@ -100,7 +100,11 @@ def _merged(libs):
     if len(libs) == 1:
         return libs[0]
     offsets = np.cumsum([0] + [len(lib["widest"]) for lib in libs[:-1]])
-    rows = [np.arange(lib["square"]) for lib in libs] + [np.arange(lib["square"], len(lib["q"])) for lib in libs]
+    # Oblique poses only below every kind's square ones: where one kind faces a width
+    # squarely, another's oblique pose at it is not needed.
+    square_min = min(lib["width"][:lib["square"]].min() for lib in libs)
+    rows = [np.arange(lib["square"]) for lib in libs]
+    rows += [lib["square"] + np.flatnonzero(lib["width"][lib["square"]:] < square_min) for lib in libs]
     parts = libs + libs
     out = {k: np.concatenate([part[k][r] + (o if k == "variant" else 0) for part, r, o in
                               zip(parts, rows, np.concatenate([offsets, offsets]))])
