@@ -15,8 +15,8 @@ GRASPS = {
     "LATERAL": ("thumb", "index"),
 }
 PAD_S = (0.3, 0.45, 0.6, 0.75, 0.9)           # contact along the distal phalanx (fraction of its length)
-# Along the index middle phalanx for the key pinch: its distal part, where the pitched
-# phalanx (templates.LATERAL_PITCH) meets a face; the library's poses oppose its middle one.
+# Along the index middle phalanx for the key pinch: its distal part, where a pitched phalanx
+# meets a face (templates.LATERAL_KINDS: the 2-degree kind opposes the thumb at the middle one).
 LATERAL_S = (0.6, 0.75, 0.9)
 THUMB_TILTS = np.radians([0.0, -10.0, 10.0, -20.0, 20.0])
 SAMPLES_PER_SEGMENT = 9
