@@ -12,8 +12,9 @@ from ..ik import finger_ik, thumb_ik
 from ..kinematics import digit_frames, segment_length, segment_radius
 from ..model import DOF_INDEX
 from .closing import close_finger, place_idle_fingers
-from .contacts import (AXIS_T, CLEARANCE, GRASPS, LATERAL_S, PAD_S, SAMPLES_PER_SEGMENT, THUMB_COLUMNS, THUMB_TILTS,
-                       contact_segment, finger_columns, rigid_inverse, to_right)
+from .contacts import (AXIS_T, CLEARANCE, GRASPS, LATERAL_CLEARANCE, LATERAL_S, PAD_S, SAMPLES_PER_SEGMENT,
+                       THUMB_COLUMNS, THUMB_TILTS, contact_segment, finger_columns, rigid_inverse, to_right)
+from .validate import segment_gaps
 
 
 def digit_clearance(model, surface, digit, q, wrist, skip_segment):
@@ -69,8 +70,9 @@ def solve_finger(model, grasp, finger, q, inv, axis_world, out_world, s_values=N
     if surface is not None and usable.any():
         # A pad pressed flat would push the thicker phalanges behind it into the surface.
         check = np.flatnonzero(usable)
+        room = LATERAL_CLEARANCE if segment == "middle" else CLEARANCE
         usable[check] = digit_clearance(model, surface, finger, trial[check], wrist[rows[check]],
-                                         contact_segment(grasp, finger)) > CLEARANCE
+                                         contact_segment(grasp, finger)) > room
     errors = np.full((len(options), n), np.inf)
     errors[opt, rows] = np.where(usable, err, np.inf)
     solutions = np.zeros((len(options), n, 4))
@@ -124,6 +126,14 @@ def nearest_on_contact_segment(model, grasp, q, wrist, surface, digit):
     return pts[np.arange(len(q)), k], k / (SAMPLES_PER_SEGMENT - 1), r
 
 
+def measured_contact(model, grasp, q, wrist, surface, digit):
+    """Per candidate: the contact segment's axis point where validation measures its contact:
+    on a segment lying along a face (a line contact) the line's middle, which may be a
+    centimetre from its nearest sample."""
+    pts, r = contact_axis_points(model, grasp, q, wrist, digit)
+    return segment_gaps(surface, pts[:, 0], pts[:, -1], r)[1]
+
+
 def contact_axis_points(model, grasp, q, wrist, digit):
     """World points of the contact segment's axis (N, SAMPLES, 3) and the segment's radius."""
     seg = contact_segment(grasp, digit)
@@ -146,7 +156,10 @@ def refine(model, surface, grasp, c, exact):
     if len(digits) == 2:
         # One finger opposes the thumb: it goes to the far end of the opposition chord.
         r = segment_radius(model, contact_segment(grasp, "index"))
-        solve_finger(model, grasp, "index", q, inv, c["other"] + r * c["other_normal"], c["other_normal"],
+        # The key pinch's index at the fraction its template opposes: its pitch onto the face
+        # (templates.LATERAL_KINDS) is the wrist's, and reaching another fraction would change it.
+        at = c["lead"] if grasp == "LATERAL" else None
+        solve_finger(model, grasp, "index", q, inv, c["other"] + r * c["other_normal"], c["other_normal"], at,
                       surface=surface, wrist=wrist)
     else:
         # Several fingers share the far side (their mean sits on the chord): each closes
@@ -175,8 +188,10 @@ def refine(model, surface, grasp, c, exact):
                 # Oppose the finger where it actually touches: the thumb goes to where the
                 # finger contact's inward normal leaves the object.
                 f_near, f_s, f_r = nearest_on_contact_segment(model, grasp, q, wrist, measure, digits[1])
-                f_contact, f_normal = measure.closest(f_near)
-                measured[digits[1]] = (f_near, f_s, f_r, f_contact, f_normal)
+                measured[digits[1]] = (f_near, f_s, f_r) + measure.closest(f_near)
+                # Across from where validation will measure the finger's contact (the middle
+                # of a line contact), each digit settling by its nearest point (no deeper one).
+                f_contact, f_normal = measure.closest(measured_contact(model, grasp, q, wrist, measure, digits[1]))
                 across = measure.exit_point(f_contact, -f_normal)
                 ok = np.isfinite(across).all(axis=1)
                 contact = np.where(ok[:, None], across, contact)

@@ -24,7 +24,7 @@ def screen(model, surface, grasp, pairs):
     if len(m_idx) == 0:
         return None
     a_obj = normalize(pairs["other"] - pairs["thumb"])[m_idx]                # (N, 3)
-    a_hand = tpl["axis"][m_idx, k_idx]
+    a_hand = tpl["align"][m_idx, k_idx]
     r0 = rotation_between(a_hand, a_obj)                                      # (N, 3, 3)
     # Sampled rolls about the opposition axis, and the two that lay the fingers' spread
     # (the hand's z) along the object's long axis, the way fingers line up on a rod.
@@ -49,6 +49,10 @@ def screen(model, surface, grasp, pairs):
     # Best pairs first (they were sorted by u), then the most clearance; a few rolls per pair.
     # The pairs are measured a few at a time, in that order, until enough poses are chosen.
     chosen_n, chosen_r, per_pair = [], [], Counter()
+    # The library's kinds (the key pinch's pitches, told apart by their contact fraction) share
+    # each pair's places: the one clearest of the object is not always the one that fits.
+    kind = np.unique(tpl["lead"], return_inverse=True)[1].reshape(tpl["lead"].shape)[m_idx, k_idx]
+    quota = max(1, ROLLS_PER_PAIR // (kind.max() + 1))
     pair_ids = np.unique(m_idx)
     step = -(-SCREENED // 4)
     for start in range(0, len(pair_ids), step):
@@ -67,11 +71,11 @@ def screen(model, surface, grasp, pairs):
         keep = clearance > -SCREEN_DEPTH
         n_k, r_k, c_k = n_c[keep], r_c[keep], clearance[keep]
         for o in np.lexsort((-c_k, m_idx[n_k])):
-            pair = m_idx[n_k[o]]
-            if per_pair[pair] < ROLLS_PER_PAIR:
+            slot = (m_idx[n_k[o]], kind[n_k[o]])
+            if per_pair[slot] < quota:
                 chosen_n.append(n_k[o])
                 chosen_r.append(r_k[o])
-                per_pair[pair] += 1
+                per_pair[slot] += 1
             if len(chosen_n) == SCREENED:
                 break
         if len(chosen_n) == SCREENED:
@@ -80,7 +84,8 @@ def screen(model, surface, grasp, pairs):
         return None
     n_sel, r_sel = np.array(chosen_n), np.array(chosen_r)
     pair_sel = m_idx[n_sel]
-    return {"q": q[n_sel].copy(), "wrist": wrist[n_sel, r_sel], "thumb": pairs["thumb"][pair_sel],
+    return {"q": q[n_sel].copy(), "wrist": wrist[n_sel, r_sel], "lead": tpl["lead"][m_idx, k_idx][n_sel],
+            "thumb": pairs["thumb"][pair_sel],
             "thumb_normal": pairs["thumb_normal"][pair_sel], "other": pairs["other"][pair_sel],
             "other_normal": pairs["other_normal"][pair_sel], "width": pairs["width"][pair_sel]}
 
