@@ -137,7 +137,8 @@ class BVHSurface(Surface):
         _, loc, index = self._nearest(points)
         return loc, self.face_normals[index]
 
-    def sdf(self, points):
+    def _unsigned(self, points):
+        """(points, their offsets from the mesh, distances, nearest triangles, their features)."""
         p, _, index = self._nearest(points)
         # The tree's closest point is single precision: on a sliver, enough to put a corner's
         # nearest point on an edge, whose pseudo-normal can then call a far point inside. So
@@ -145,13 +146,29 @@ class BVHSurface(Surface):
         loc, feature = closest_on_triangles(p.reshape(-1, 3), self._corners[index.reshape(-1)])
         loc, feature = loc.reshape(p.shape), feature.reshape(index.shape)
         v = p - loc
-        dist = np.linalg.norm(v, axis=-1)
+        return p, v, np.linalg.norm(v, axis=-1), index, feature
+
+    def _signed(self, p, v, dist, index, feature):
         pseudo_inside = np.einsum("...i,...i", v, self._features[index, feature]) < 0
         if self.grasped.solid is None:
             return np.where(pseudo_inside, -dist, dist)
         inside = self.grasped.inside(p.reshape(-1, 3), pseudo_inside.reshape(-1), index.reshape(-1),
                                      feature.reshape(-1) == 0)
         return np.where(inside.reshape(dist.shape), -dist, dist)
+
+    def sdf(self, points):
+        return self._signed(*self._unsigned(points))
+
+    def least_sdf(self, points, floor):
+        # A group with a point nearer the mesh than `floor` is below it whatever the signs:
+        # its least distance stands in, and only the other groups are signed (the solid's
+        # winding number costs far more a point than the tree's search).
+        p, v, dist, index, feature = self._unsigned(points)
+        least = dist.min(axis=-1)
+        far = least >= floor
+        if far.any():
+            least[far] = self._signed(p[far], v[far], dist[far], index[far], feature[far]).min(axis=-1)
+        return least
 
     def exit_point(self, starts, directions, steps=64, bisections=12):
         """Where rays from surface points `starts` going inward along `directions` leave the

@@ -41,6 +41,11 @@ class Surface:
     def inside(self, points):
         return self.sdf(points) < 0.0
 
+    def least_sdf(self, points, floor):
+        """The smallest sdf of each group of points (..., K, 3), exact where it is >= `floor`;
+        below, any value below `floor` (a surface whose sign is costly may skip it there)."""
+        return self.sdf(points).min(axis=-1)
+
     def exit_point(self, starts, directions, steps=64, bisections=12):
         """Where rays from surface points `starts` going inward along `directions` leave the object.
 

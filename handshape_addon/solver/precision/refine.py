@@ -15,6 +15,9 @@ from .closing import close_finger, place_idle_fingers
 from .contacts import (AXIS_T, CLEARANCE, GRASPS, LATERAL_S, PAD_S, SAMPLES_PER_SEGMENT, THUMB_COLUMNS, THUMB_TILTS,
                        contact_segment, finger_columns, rigid_inverse, to_right)
 
+PROXY_STEPS_PER_QUERY = 5  # bisection steps of a cheap surface measured in one query
+EXACT_STEPS_PER_QUERY = 2  # and of an exact mesh, whose queries cost per call and per point
+
 
 def digit_clearance(model, surface, digit, q, wrist, skip_segment):
     """Smallest skin gap (N,) of a digit's segments other than its contact segment."""
@@ -162,10 +165,7 @@ def refine(model, surface, grasp, c, exact):
         measured = {}  # the finger's contact, measured for the thumb and unchanged by it
         for digit in digits:
             if digit != "thumb" and len(digits) > 2:
-                # Several fingers share the far side: each settles by its own flexion, from
-                # where it is (no contact target to measure).
-                settle_finger(model, surface, q, wrist, digit, exact=exact if step == 2 else None)
-                continue
+                continue  # settled together below
             if digit in measured:
                 nearest, s, r, contact, normal = measured.pop(digit)
             else:
@@ -186,73 +186,106 @@ def refine(model, surface, grasp, c, exact):
                 solve_thumb(model, q, inv, target, normal, s, surface=measure, wrist=wrist)
             else:
                 solve_finger(model, grasp, digit, q, inv, target, normal, s, surface=measure, wrist=wrist)
+        if len(digits) > 2:
+            # Several fingers share the far side: each settles by its own flexion, from where it
+            # is (no contact target to measure). A finger's settling moves only its own MCP and
+            # reads only its own segments, so they settle together, in shared queries.
+            settle_fingers(model, surface, q, wrist, digits[1:], exact=exact if step == 2 else None)
     place_idle_fingers(model, surface, grasp, q, wrist)
     return q
 
 
 def settle_finger(model, surface, q, wrist, finger, span=math.radians(8), steps=10, exact=None):
-    """Bisect a finger's MCP flexion (its abduction and PIP kept) until the distal skin touches.
+    """settle_fingers of one finger."""
+    settle_fingers(model, surface, q, wrist, (finger,), span, steps, exact)
+
+
+def settle_fingers(model, surface, q, wrist, fingers, span=math.radians(8), steps=10, exact=None):
+    """Bisect each finger's MCP flexion (its abduction and PIP kept) until its distal skin touches.
 
     Keeping the abduction keeps the clearance to the neighbours that the closing found.
-    Candidates whose gap does not change sign within +-span keep their pose.
+    Candidates whose gap does not change sign within +-span keep their pose. Rows are
+    (finger, candidate) pairs, finger-major; each is bisected on its own.
     """
-    col = DOF_INDEX[f"{finger}_mcp"]
-    lo_lim, hi_lim = model.limits[col]
-    seg = f"{finger}_distal"
-    length, radius = segment_length(model, seg), segment_radius(model, seg)
+    n = len(q)
+    cols = np.array([DOF_INDEX[f"{f}_mcp"] for f in fingers])
+    finger_of, cand = np.repeat(np.arange(len(fingers)), n), np.tile(np.arange(n), len(fingers))
+    col = cols[finger_of]
+    lo_lim, hi_lim = model.limits[col].T
+    lengths = [segment_length(model, f"{f}_distal") for f in fingers]
+    radius = np.array([segment_radius(model, f"{f}_distal") for f in fingers])[finger_of]
 
-    def gap(mcp, measure):
-        """Distal skin gaps (N, P) at MCP flexions mcp (N, P), all in one query."""
-        trial = np.repeat(q[:, None], mcp.shape[1], axis=1)
-        trial[..., col] = mcp
-        w = wrist[:, None] @ digit_frames(model, finger, trial)[seg]
-        heads = w[..., :3, 3]
-        tails = heads + length * w[..., :3, 0]
-        pts = axis_points(heads, tails, AXIS_T)
-        return measure.sdf(pts).min(axis=-1) - radius
+    def gap(mcp, measure, rows):
+        """Distal skin gaps (R, P) of `rows` at MCP flexions mcp (R, P), in one query."""
+        pts = np.empty(mcp.shape + (len(AXIS_T), 3))
+        for i, f in enumerate(fingers):
+            part = np.flatnonzero(finger_of[rows] == i)
+            if len(part):
+                trial = np.repeat(q[cand[rows[part]], None], mcp.shape[1], axis=1)
+                trial[..., cols[i]] = mcp[part]
+                w = wrist[cand[rows[part]], None] @ digit_frames(model, f, trial)[f"{f}_distal"]
+                heads = w[..., :3, 3]
+                pts[part] = axis_points(heads, heads + lengths[i] * w[..., :3, 0], AXIS_T)
+        # Only the sign of the gap steers the bisection: the least sdf need be exact only at
+        # or above the radius.
+        floor = radius[rows, None]
+        return measure.least_sdf(pts, floor) - floor
 
-    def bisect(measure, lo, hi, steps):
-        # The midpoints that the next few bisection steps can visit (a binary tree of
-        # brackets, computed as the steps would) are measured together, then the steps are
-        # replayed on them: a few queries instead of one per step. An exact mesh answers
-        # per point, so it is bisected one step at a time.
-        per_query = 1 if getattr(measure, "kind", None) == "MESH" else 5
-        rows = np.arange(len(q))
-        bracketed = None
-        while steps > 0:
-            k = min(per_query, steps)
-            node_lo, node_hi = [lo], [hi]
-            for i in range(2 ** k - 1):
-                mid = (node_lo[i] + node_hi[i]) / 2
-                node_lo += [node_lo[i], mid]
-                node_hi += [mid, node_hi[i]]
-            mids = np.stack([(a + b) / 2 for a, b in zip(node_lo[:2 ** k - 1], node_hi[:2 ** k - 1])], axis=1)
-            if bracketed is None:
-                g = gap(np.column_stack([lo, hi, mids]), measure)
-                bracketed = (g[:, 0] >= 0) & (g[:, 1] <= 0)
-                g = g[:, 2:]
-            else:
-                g = gap(mids, measure)
-            node = np.zeros(len(q), int)
-            for _ in range(k):
-                up = g[rows, node] >= 0
-                lo = np.where(up, mids[rows, node], lo)
-                hi = np.where(up, hi, mids[rows, node])
-                node = 2 * node + np.where(up, 2, 1)
-            steps -= k
-        q[bracketed, col] = ((lo + hi) / 2)[bracketed]
-        return bracketed
+    def bisect(measure, lo, hi, steps, rows):
+        done, value = _bisect(gap, measure, lo[rows], hi[rows], steps, rows)
+        q[cand[done], col[done]] = value
+        near = np.zeros(len(col), bool)
+        near[done] = True
+        return near
 
     def around(half_width):
-        return np.clip(q[:, col] - half_width, lo_lim, hi_lim), np.clip(q[:, col] + half_width, lo_lim, hi_lim)
+        now = q[cand, col]
+        return np.clip(now - half_width, lo_lim, hi_lim), np.clip(now + half_width, lo_lim, hi_lim)
 
-    bisect(surface, *around(span), steps)
+    every = np.arange(len(col))
+    bisect(surface, *around(span), steps, every)
     if exact is not None:
         # The search surface is close, not exact: finish on the exact one in a narrow bracket.
-        near = bisect(exact, *around(math.radians(2.5)), 7)
+        near = bisect(exact, *around(math.radians(2.5)), 7, every)
         # Beyond a convex edge (a gear's teeth, the ridges of a soup of hulls) the search
         # surface lies up to a few millimetres inside the exact one, so the exact touch may be
         # outside that bracket: those fingers are bisected on the exact surface over the span
         # (unless it is the search surface itself, which the first bisection already covered).
-        if exact is not surface:
-            bisect(exact, *around(np.where(near, 0.0, span)), steps)
+        # Only those: the others are settled (an exact query costs per point).
+        if exact is not surface and not near.all():
+            bisect(exact, *around(span), steps, np.flatnonzero(~near))
+
+
+def _bisect(gap, measure, lo, hi, steps, rows):
+    """Bisect gap(mcp, measure, rows) (R, P) to its sign change in [lo, hi] (R,): the rows
+    bracketed (gap >= 0 at lo, <= 0 at hi) and their final midpoints.
+
+    The midpoints that the next few bisection steps can visit (a binary tree of brackets,
+    computed as the steps would) are measured together, then the steps are replayed on them:
+    a few queries instead of one per step, as many as the surface's per-query cost favours.
+    """
+    per_query = EXACT_STEPS_PER_QUERY if getattr(measure, "kind", None) == "MESH" else PROXY_STEPS_PER_QUERY
+    at = np.arange(len(rows))
+    bracketed = None
+    while steps > 0:
+        k = min(per_query, steps)
+        node_lo, node_hi = [lo], [hi]
+        for i in range(2 ** k - 1):
+            mid = (node_lo[i] + node_hi[i]) / 2
+            node_lo += [node_lo[i], mid]
+            node_hi += [mid, node_hi[i]]
+        mids = np.stack([(a + b) / 2 for a, b in zip(node_lo[:2 ** k - 1], node_hi[:2 ** k - 1])], axis=1)
+        if bracketed is None:
+            g = gap(np.column_stack([lo, hi, mids]), measure, rows)
+            bracketed = (g[:, 0] >= 0) & (g[:, 1] <= 0)
+            g = g[:, 2:]
+        else:
+            g = gap(mids, measure, rows)
+        node = np.zeros(len(rows), int)
+        for _ in range(k):
+            up = g[at, node] >= 0
+            lo = np.where(up, mids[at, node], lo)
+            hi = np.where(up, hi, mids[at, node])
+            node = 2 * node + np.where(up, 2, 1)
+        steps -= k
+    return rows[bracketed], ((lo + hi) / 2)[bracketed]
