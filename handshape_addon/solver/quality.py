@@ -272,11 +272,19 @@ def antipodal(p1, n1, p2, n2, mu=0.5) -> tuple[bool, float]:
     return margin >= 0.0, margin
 
 
-def grasp_metrics(points, normals, centre_of_mass, torque_scale, mu=0.5, contact="SOFT") -> dict:
+def hard_epsilon(points, normals, centre_of_mass, torque_scale, mu=0.5) -> float:
+    """The hard-point reference epsilon exactly as grasp_metrics reports it."""
+    return epsilon(_points(points), _unit_normals(normals), centre_of_mass, torque_scale, mu)
+
+
+def grasp_metrics(points, normals, centre_of_mass, torque_scale, mu=0.5, contact="SOFT", hard=True) -> dict:
     """u, epsilon (of the `contact` model) and force_closure from it, epsilon_hard (the hard-point
-    reference, whatever the model), and for exactly two contacts the antipodal test."""
+    reference, whatever the model), and for exactly two contacts the antipodal test.
+
+    With hard=False and another model, epsilon_hard is left None (its hull is as costly as
+    epsilon's): for a caller that fills it only where it is shown."""
     points, normals = _points(points), _unit_normals(normals)
-    hard = epsilon(points, normals, centre_of_mass, torque_scale, mu)
+    hard = epsilon(points, normals, centre_of_mass, torque_scale, mu) if hard or contact == "HARD" else None
     eps = hard if contact == "HARD" else epsilon(points, normals, centre_of_mass, torque_scale, mu, contact=contact)
     pair = antipodal(points[0], normals[0], points[1], normals[1], mu) if len(points) == 2 else None
     return {

@@ -17,7 +17,7 @@ from ..tolerances import opposition_limit
 from .contacts import GRASPS
 from .pairs import opposition_pairs
 from .polish import polish_steps, random_start_steps
-from .rank import rank, score
+from .rank import finish, rank, score
 from .refine import refine
 from .results import RANKINGS, PlanOptions, PlanResult
 from .screen import screen
@@ -86,6 +86,7 @@ def plan_steps(model: HandModel, surface, options: PlanOptions | str = PlanOptio
     yield 0.98, "ranking"
     score(evaluated, exact, o.friction, o.keep)
     ranked = rank(evaluated, o.ranking, o.keep)
+    finish(ranked, exact, o.friction)
     reason = None
     if not ranked or not ranked[0].valid:
         counts = Counter(f.split(":")[0] for c in evaluated for f in c.failures)

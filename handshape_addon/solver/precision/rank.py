@@ -14,9 +14,23 @@ def score(results, surface, friction, scored):
     invalid = [] if valid else sorted((c for c in results if not c.valid),
                                       key=lambda c: (len(c.failures), c.metrics["u"]))[:1]
     for c in valid + invalid:
-        pts = np.array([x.point for x in c.contacts])
-        inward = -np.array([x.normal for x in c.contacts])
-        c.metrics.update(quality.grasp_metrics(pts, inward, surface.centre_of_mass, surface.torque_scale, friction))
+        # The hard-contact reference does not rank: it is filled for the returned ones (finish).
+        c.metrics.update(quality.grasp_metrics(*_wrench_inputs(c), surface.centre_of_mass, surface.torque_scale,
+                                               friction, hard=False))
+
+
+def finish(ranked, surface, friction):
+    """The hard-contact epsilon of the scored candidates among `ranked` (those returned): about
+    a fifth of the scored are dropped as near duplicates, and each epsilon is a 6-D hull."""
+    for c in ranked:
+        if "epsilon_hard" in c.metrics and c.metrics["epsilon_hard"] is None:
+            c.metrics["epsilon_hard"] = quality.hard_epsilon(*_wrench_inputs(c), surface.centre_of_mass,
+                                                             surface.torque_scale, friction)
+
+
+def _wrench_inputs(c):
+    """Contact points and inward normals of a candidate, as the quality measures take them."""
+    return np.array([x.point for x in c.contacts]), -np.array([x.normal for x in c.contacts])
 
 
 def rank(cands, ranking, keep):
