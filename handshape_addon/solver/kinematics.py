@@ -115,30 +115,13 @@ def segment_radius(model: HandModel, segment: str) -> float:
     return model.fingers[digit].radii[FINGER_SEGMENTS.index(part)]
 
 
-def _abducted_flexion(abd, flexion, origin):
-    """Frames (..., 4, 4) Ry(abd) Rz(flexion) at `origin` (..., 3), written out: the finger's
-    joints after the MCP all flex about the same z, so each segment's frame is one abduction
-    and the sum of the flexions before it. Closed form instead of chained 4x4 products: the
-    settling and closing ask for thousands of small batches, where the products' per-call
-    cost dominated."""
-    ca, sa, cf, sf = np.cos(abd), np.sin(abd), np.cos(flexion), np.sin(flexion)
-    m = np.zeros(np.shape(flexion) + (4, 4))
-    m[..., 0, 0], m[..., 0, 1], m[..., 0, 2] = ca * cf, -ca * sf, sa
-    m[..., 1, 0], m[..., 1, 1] = sf, cf
-    m[..., 2, 0], m[..., 2, 1], m[..., 2, 2] = -sa * cf, sa * sf, ca
-    m[..., :3, 3] = origin
-    m[..., 3, 3] = 1.0
-    return m
-
-
 def finger_frames(model: HandModel, finger: str, q, with_metacarpal=True):
-    """Right-hand frames of one finger (thesis 3.3.2, fingers offset along z):
-    T(mcp) Ry(abd) Rz(mcp), then along x by each length and Rz of the next flexion."""
+    """Right-hand frames of one finger (thesis 3.3.2, fingers offset along z)."""
     f = model.fingers[finger]
     abd, mcp, pip, dip = (q[..., DOF_INDEX[f"{finger}_{d}"]] for d in ("abd", "mcp", "pip", "dip"))
-    proximal = _abducted_flexion(abd, mcp, np.asarray(f.mcp, float))
-    middle = _abducted_flexion(abd, mcp + pip, proximal[..., :3, 3] + f.lengths[0] * proximal[..., :3, 0])
-    distal = _abducted_flexion(abd, mcp + pip + dip, middle[..., :3, 3] + f.lengths[1] * middle[..., :3, 0])
+    proximal = _fixed(translation=f.mcp) @ _rot(abd, "y") @ _rot(mcp, "z")
+    middle = proximal @ _along_x(f.lengths[0]) @ _rot(pip, "z")
+    distal = middle @ _along_x(f.lengths[1]) @ _rot(dip, "z")
     frames = {f"{finger}_proximal": proximal, f"{finger}_middle": middle, f"{finger}_distal": distal}
     if with_metacarpal:
         frames[f"{finger}_metacarpal"] = np.broadcast_to(_metacarpal_frame_cached(f.metacarpal_base, f.mcp),

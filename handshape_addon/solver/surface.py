@@ -386,21 +386,23 @@ class GridProxy(Surface):
         fc = np.clip(f, 0, top - 1e-9)
         d = (f - fc) * self.voxel
         outside = np.sqrt((d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1]) + d[..., 2] * d[..., 2])  # |d|, as norm sums
-        i = np.floor(fc).astype(int)
+        i = np.floor(fc)
         t = fc - i
-        x0, y0, z0 = i[..., 0], i[..., 1], i[..., 2]
-        x1, y1, z1 = np.minimum(x0 + 1, top[0]), np.minimum(y0 + 1, top[1]), np.minimum(z0 + 1, top[2])
         tx, ty, tz = t[..., 0], t[..., 1], t[..., 2]
         # The eight corners by flat index into the grid (one take each, not a 3-array gather).
-        flat = self.grid.reshape(-1)
+        # fc < top, so each lower corner is below the top and its upper neighbours exist: the
+        # corners are fixed offsets from the lower one's index.
         ny, nz = int(self.shape[1]), int(self.shape[2])
-        xs0, xs1, ys0, ys1 = x0 * (ny * nz), x1 * (ny * nz), y0 * nz, y1 * nz
-        g = lambda xs, ys, z: np.take(flat, xs + ys + z)  # noqa: E731
-        c00 = g(xs0, ys0, z0) * (1 - tx) + g(xs1, ys0, z0) * tx
-        c10 = g(xs0, ys1, z0) * (1 - tx) + g(xs1, ys1, z0) * tx
-        c01 = g(xs0, ys0, z1) * (1 - tx) + g(xs1, ys0, z1) * tx
-        c11 = g(xs0, ys1, z1) * (1 - tx) + g(xs1, ys1, z1) * tx
-        value = (c00 * (1 - ty) + c10 * ty) * (1 - tz) + (c01 * (1 - ty) + c11 * ty) * tz
+        sx = ny * nz
+        i = i.astype(np.intp)
+        base = i[..., 0] * sx + i[..., 1] * nz + i[..., 2]
+        g = self.grid.reshape(-1).take
+        ux, uy = 1 - tx, 1 - ty
+        c00 = g(base) * ux + g(base + sx) * tx
+        c10 = g(base + nz) * ux + g(base + (sx + nz)) * tx
+        c01 = g(base + 1) * ux + g(base + (sx + 1)) * tx
+        c11 = g(base + (nz + 1)) * ux + g(base + (sx + nz + 1)) * tx
+        value = (c00 * uy + c10 * ty) * (1 - tz) + (c01 * uy + c11 * ty) * tz
         return value + outside
 
     def sdf(self, points):
