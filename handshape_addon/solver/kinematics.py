@@ -24,6 +24,9 @@ SEGMENTS = tuple(f"thumb_{s}" for s in THUMB_SEGMENTS) + tuple(
 THESIS_TR_AXES = np.array([[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]])
 THESIS_TM_AXES = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
 _MIRROR = np.diag([1.0, 1.0, -1.0, 1.0])
+# M F M for the diagonal M above is F with the signs of its z row and z column flipped: an
+# elementwise product, exact, instead of two stacked 4x4 products per frame.
+_MIRROR_SIGNS = np.outer(np.diag(_MIRROR), np.diag(_MIRROR))
 
 
 def _rot(angle, axis):
@@ -144,7 +147,7 @@ def digit_frames(model: HandModel, digit: str, angles):
     q = np.asarray(angles, dtype=float)
     frames = thumb_frames(model, q) if digit == "thumb" else finger_frames(model, digit, q, with_metacarpal=False)
     if model.side == "LEFT":
-        frames = {k: _MIRROR @ v @ _MIRROR for k, v in frames.items()}
+        frames = {k: v * _MIRROR_SIGNS for k, v in frames.items()}
     return frames
 
 
@@ -155,7 +158,7 @@ def forward_kinematics(model: HandModel, angles) -> HandPose:
     for finger in FINGERS:
         frames.update(finger_frames(model, finger, q))
     if model.side == "LEFT":
-        frames = {k: _MIRROR @ v @ _MIRROR for k, v in frames.items()}
+        frames = {k: v * _MIRROR_SIGNS for k, v in frames.items()}
     return HandPose(model, {s: frames[s] for s in SEGMENTS})
 
 
