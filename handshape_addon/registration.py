@@ -16,11 +16,18 @@ def _forget_surfaces_on_load(_dummy):
 
 
 def _cache_folder():
-    """The extension's user folder for data it can rebuild (a checkout's: Blender's user datafiles)."""
-    package = __package__ or ""
-    if package.startswith("bl_ext."):
-        return bpy.utils.extension_path_user(package, path="cache")
-    return bpy.utils.user_resource("DATAFILES", path="handshape/cache")
+    """The extension's user folder for data it can rebuild (a checkout's: Blender's user datafiles).
+
+    This module is a subpackage's (bl_ext.<repository>.handshape.handshape_addon); Blender
+    names an extension by its first three components. A folder it cannot name costs only
+    the cache: registering must not fail for it."""
+    package = (__package__ or "").split(".")
+    try:
+        if package[0] == "bl_ext" and len(package) >= 3:
+            return bpy.utils.extension_path_user(".".join(package[:3]), path="cache")
+        return bpy.utils.user_resource("DATAFILES", path="handshape/cache")
+    except (RuntimeError, ValueError):
+        return None
 
 
 def registered():
