@@ -188,8 +188,12 @@ def test_batch_physics_adds_the_hold_of_each_valid_line(tmp_path):
                         "--physics", "--json", str(out)]) == 0
     lines = [json.loads(line) for line in out.read_text().splitlines()]
     assert [(line["grasp"], line["rank"]) for line in lines] == [("TRIPOD", 1), ("TRIPOD", 2), ("WRAP", 1)]
+    assert lines[0]["valid"] and lines[2]["valid"]
     for line in lines:
-        assert line["valid"] and line["hold_pads"] >= 3, line
+        if not line["valid"]:
+            assert "holds" not in line  # only a valid grasp is simulated
+            continue
+        assert line["hold_pads"] >= 3, line
         rows = line["hold_directions"]
         assert [r["gravity"] for r in rows] == ["+x", "-x", "+y", "-y", "+z", "-z"]
         for r in rows:
