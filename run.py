@@ -85,7 +85,11 @@ def ensure_gltf_validator():
         return False
     log(f"installing {GLTF_VALIDATOR} into {folder}")
     folder.mkdir(parents=True, exist_ok=True)
-    subprocess.run([npm, "install", "--no-audit", "--no-fund", "--prefix", str(folder), GLTF_VALIDATOR], check=True)
+    done = subprocess.run([npm, "install", "--no-audit", "--no-fund", "--prefix", str(folder), GLTF_VALIDATOR])
+    if done.returncode != 0:
+        # A machine whose npm cannot reach its registry: say so loudly, and skip those tests.
+        log(f"could not install {GLTF_VALIDATOR} (npm exit {done.returncode}): the glTF validator's tests are skipped")
+        return False
     stamp.write_text(GLTF_VALIDATOR)
     return True
 
