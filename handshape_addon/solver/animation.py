@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .geometry_ops import axis_points, transform_points
+from .geometry_ops import axis_points, distance_to_box, transform_points
 from .kinematics import capsules
 from .model import DOF_INDEX
 from .tolerances import PATH_CLEARANCE
@@ -90,8 +90,7 @@ def penetration(model, surface, angles, wrists, samples=5):
     if bounds is None:
         near = np.ones(world.shape[:-1], bool)
     else:
-        lo, hi = (np.asarray(b, float) for b in bounds)
-        near = np.linalg.norm(np.maximum(np.maximum(lo - world, world - hi), 0.0), axis=-1) <= reach
+        near = distance_to_box(world, bounds) <= reach
     depth = np.zeros(world.shape[:-1])
     if near.any():
         depth[near] = np.maximum(0.0, reach[near] - surface.sdf(world[near]))

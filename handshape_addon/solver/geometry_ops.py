@@ -53,6 +53,13 @@ def segment_distance(p1, q1, p2, q2):
     return np.linalg.norm(p1 + d1 * s[..., None] - (p2 + d2 * t[..., None]), axis=-1)
 
 
+def distance_to_box(points, bounds):
+    """Distance (...,) of points (..., 3) to the axis-aligned box bounds = (lowest, highest
+    corner); 0 inside it."""
+    lo, hi = (np.asarray(b, float) for b in bounds)
+    return np.linalg.norm(np.maximum(np.maximum(lo - points, points - hi), 0.0), axis=-1)
+
+
 def transform_points(matrix, points):
     """Apply (..., 4, 4) transforms to points (..., 3)."""
     return np.einsum("...ij,...j->...i", matrix[..., :3, :3], points) + matrix[..., :3, 3]

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from ..geometry_ops import axis_points, normalize, segment_distance, transform_points
+from ..geometry_ops import axis_points, distance_to_box, normalize, segment_distance, transform_points
 from ..kinematics import SEGMENTS, forward_kinematics, pose_capsules
 from ..tolerances import GAP_TOL, OVERLAP_TOL, PAD_CONE, PENETRATION_TOL, opposition_limit
 from .approach import approach_paths
@@ -80,8 +80,7 @@ def validation_gaps(surface, heads, tails, radii, contact_idx):
         return segment_gaps(surface, heads, tails, radii)
     t = np.linspace(0, 1, SAMPLES_PER_SEGMENT)
     pts = axis_points(heads, tails, t)         # (N, S, T, 3)
-    lo, hi = (np.asarray(b, float) for b in surface.bounds)
-    to_box = np.linalg.norm(np.maximum(np.maximum(lo - pts, pts - hi), 0.0), axis=-1).min(axis=-1)
+    to_box = distance_to_box(pts, surface.bounds).min(axis=-1)
     # Every axis point is within half a sample step of a sample, and the distance is 1-Lipschitz.
     bound = to_box - 0.5 * np.linalg.norm(tails - heads, axis=-1) * (t[1] - t[0]) - radii
     measure = bound <= 0.0
