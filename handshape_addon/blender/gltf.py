@@ -15,10 +15,6 @@ import bpy
 from . import rig
 
 
-def _exported(hand, target):
-    return [hand, *rig.rendered(hand), target]
-
-
 def export_grasp(hand, target, filepath):
     """Write `hand` (armature, its smooth skin, its action) and `target` to `filepath` (.glb).
 
@@ -27,7 +23,7 @@ def export_grasp(hand, target, filepath):
     path = Path(filepath)
     path.parent.mkdir(parents=True, exist_ok=True)
     view_layer = bpy.context.view_layer
-    objects = _exported(hand, target)
+    objects = [hand, *rig.rendered(hand), target]
     saved_selection = {o.name: o.select_get() for o in view_layer.objects}
     saved_hidden = {o.name: (o.hide_get(), o.hide_select) for o in objects}
     saved_active = view_layer.objects.active
