@@ -347,7 +347,7 @@ class GridProxy(Surface):
         nodes = np.argwhere(band)
         xyz = lo + nodes * self.voxel
         self.tree, self.points, self.normals = cKDTree(points), points, normals
-        to_sample, i = self.tree.query(xyz)
+        to_sample, i = self.tree.query(xyz, workers=-1)  # most of the build: every core helps
         plane = np.einsum("ij,ij->i", xyz - points[i], normals[i])
         distance = np.maximum(np.abs(plane), to_sample - 0.25 * self.voxel)
         # Off the shell the fill signs a node; on it, the plane.

@@ -25,9 +25,19 @@ from .templates import aperture_limits, square_width
 from .validate import evaluate
 
 REFINE_BATCH = 12      # candidates refined and validated at a time, best screened first
+MIN_REFINE_BATCH = 4   # a smaller batch costs nearly as much as this (its fixed share)
+MIN_VALID_RATE = 0.2   # the valid rate assumed when sizing a batch after few or none were valid
 POLISHED = 3           # least bad candidates the polish starts from
 RANDOM_STARTS = 4      # whole-pose minimisations from random starts, the last resort
 SIZE_SLACK = 1e-3      # templates only start the search: a millimetre either side of their widths is fair
+
+
+def next_batch(missing, found, tried):
+    """How many candidates to refine next for `missing` more valid ones, at the valid rate so
+    far (with a floor, so a bad start does not stall): a multi-finger candidate costs about
+    10 ms to refine, and a full batch for the last one or two wasted most of a plan."""
+    rate = max(found / tried, MIN_VALID_RATE)
+    return int(np.clip(math.ceil(missing / rate), MIN_REFINE_BATCH, REFINE_BATCH))
 
 
 def options_of(options: PlanOptions | str) -> PlanOptions:
@@ -104,12 +114,16 @@ def _search_steps(model, exact, surface, o: PlanOptions, cands, rng):
     # Anytime: candidates are refined in batches, best screened first, until enough are valid.
     evaluated = []
     total = len(cands["q"])
-    for start in range(0, total, REFINE_BATCH):
+    start, batch = 0, REFINE_BATCH
+    while start < total:
         yield 0.2 + 0.5 * start / total, "fitting the fingers"
-        part = {k: v[start:start + REFINE_BATCH] for k, v in cands.items()}
+        part = {k: v[start:start + batch] for k, v in cands.items()}
         evaluated += validated(refine(model, surface, o.grasp, part, exact), part["wrist"])
-        if sum(c.valid for c in evaluated) >= o.keep:
+        start += batch
+        found = sum(c.valid for c in evaluated)
+        if found >= o.keep:
             break
+        batch = next_batch(o.keep - found, found, start)
     if not any(c.valid for c in evaluated):
         # The structured search found nothing valid: polish its least bad candidates with a
         # generic local optimisation of the whole pose, then validate.
