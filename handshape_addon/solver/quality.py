@@ -228,8 +228,6 @@ def _strictly_antipodal(points, normals, forces, tol=1e-9):
 
 def _signed_depth(wrenches):
     """-max_k b_k of the hull of wrenches (N, r) that span their r dimensions (see epsilon)."""
-    from scipy.spatial import ConvexHull, QhullError
-
     if wrenches.shape[1] == 1:
         return float(min(wrenches.max(), -wrenches.min()))
     # Wrenches on a hyperplane of their span that misses the origin (frictionless contacts
@@ -239,11 +237,35 @@ def _signed_depth(wrenches):
     flat = singular <= _WRENCH_RANK_RTOL * max(singular[0], 1e-300)
     if flat.any():
         return -float(np.linalg.norm(axes[flat] @ wrenches.mean(axis=0)))
+    equations = _hull_equations(wrenches)
+    return 0.0 if equations is None else float(-equations[:, -1].max())
+
+
+_FACET_SLACK = 1e-10  # of the wrenches' scale: how far past a facet a point may lie in an accepted hull
+
+
+def _hull_equations(wrenches):
+    """Facet equations of the wrenches' hull, or None when qhull cannot build it.
+
+    The cone edges of a contact lie on a circle in a 2-D plane of wrench space, so most of
+    qhull's time goes into merging the facets these near-degeneracies cut (Qx, its default in
+    6-D). Without merging (Q0) it is about twice as fast and agrees to 1e-15, when it finishes:
+    it raises on a precision problem it cannot resolve, and a hull it does return is taken only
+    if no wrench lies outside any of its facets (a closed facet set that every point is inside
+    is the hull). Anything else is built again with the merging."""
+    from scipy.spatial import ConvexHull, QhullError
+
     try:
-        hull = ConvexHull(wrenches)
+        # Some qhull options rescale the input in place: a copy keeps the wrenches as they were.
+        equations = ConvexHull(wrenches.copy(), qhull_options="Q0").equations
+        if (wrenches @ equations[:, :-1].T + equations[:, -1]).max() <= _FACET_SLACK * np.abs(wrenches).max():
+            return equations
     except QhullError:
-        return 0.0
-    return float(-hull.equations[:, -1].max())
+        pass
+    try:
+        return ConvexHull(wrenches).equations
+    except QhullError:
+        return None
 
 
 def _force_closure_from(epsilon_value: float) -> bool:

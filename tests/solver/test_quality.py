@@ -5,6 +5,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from scipy.optimize import linprog
+from scipy.spatial import ConvexHull
 from scipy.spatial.transform import Rotation
 
 from handshape_addon.solver.quality import (PAD_PATCH_RADIUS, antipodal, centroid_quality, epsilon, force_closure,
@@ -281,3 +282,22 @@ def test_sign_of_soft_epsilon_matches_independent_hull_membership():
 def test_unknown_contact_model_is_refused():
     with pytest.raises(ValueError, match="SOFT or HARD"):
         epsilon(*equator_grasp(), contact="ROLLING")
+
+
+@pytest.mark.parametrize("contact", ["HARD", "SOFT"])
+@pytest.mark.parametrize("count", [3, 4, 5])
+def test_epsilon_is_the_merged_hulls_on_random_grasps(count, contact):
+    """The fast unmerged hull is taken only when it is the hull: epsilon equals the depth
+    qhull's default (merged) hull of the same wrenches gives, on grasps in and out of closure."""
+    rng = np.random.default_rng(count)
+    torsion = 0.0 if contact == "HARD" else torsional_coefficient(0.5)
+    checked = 0
+    for _ in range(12):
+        points, normals, centre, radius = random_sphere_grasp(rng, count)
+        wrenches = primitive_wrenches(points, normals, centre, radius, 0.5, 8, torsion)
+        if np.linalg.matrix_rank(wrenches - wrenches.mean(axis=0)) < 6:
+            continue
+        merged = float(-ConvexHull(wrenches).equations[:, -1].max())
+        assert epsilon(points, normals, centre, radius, 0.5, contact=contact) == pytest.approx(merged, abs=1e-12)
+        checked += 1
+    assert checked >= 6
