@@ -24,7 +24,7 @@ from .wrap import THUMB_PRESHAPE, SurfaceQuery, check_size, close_steps, placed_
 _TIPS = [SEGMENTS.index(f"{d}_distal") for d in DIGITS]
 
 
-def _fingertip_gap(model, query, wrist, q):
+def fingertip_gap(model, query, wrist, q):
     """The smallest skin gap of the distal phalanges at pose `q` to the object (metres)."""
     heads, tails, radii = placed_capsules(model, q, wrist)
     return float(query.gaps(heads[_TIPS], tails[_TIPS], radii[_TIPS]).min())
@@ -79,6 +79,6 @@ def wrap_kept_steps(model: HandModel, surface, query, wrist, step_degrees=2.0, c
     result.start_angles = start
     if not result.contacts:
         raise WrapError(f"no digit reaches the object from where the hand is: it is "
-                        f"{_fingertip_gap(model, query, wrist, start) * 100:.1f} cm from the nearest fingertip; "
+                        f"{fingertip_gap(model, query, wrist, start) * 100:.1f} cm from the nearest fingertip; "
                         "move the hand closer with its palm toward the object, or let the wrap move the wrist")
     return result
