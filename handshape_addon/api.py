@@ -21,13 +21,15 @@ import numpy as np
 from . import characters, grip
 from .blender import keys, pose, preview, primitives, results, rig, target as targets, transaction
 from .blender.bvh import BVHOverlapQuery
-from .characters import character_message, character_model, use_character
-from .errors import HandshapeError, half_way_message, linked_collection_message, linked_message, object_mode_message
+from .characters import character_model, use_character
+from .errors import HandshapeError, half_way_message, linked_collection_message, object_mode_message
+from .hands import (check_hand, check_local_hand, get_joint_angles, get_wrist, model_for, reset_pose, segments,
+                    set_dip_coupling, set_joint_angles, set_wrist)
 from .solver import DOF_NAMES, SIDES, animation, load_model, precision, progress, rig_layout
 from .solver import wrap as wrap_solver
 from .solver.errors import ModelError, PlanningError, WrapError
-from .solver.model import HandModel
 from .solver.precision import PlanOptions
+from .solver.precision_keep import plan_kept_steps
 from .solver.wrap_keep import wrap_kept_steps
 
 __all__ = ["HandshapeError", "PlanOptions", "add_hand", "add_object", "animate", "apply_candidate", "calculate",
@@ -92,93 +94,6 @@ def add_hand(context=None, hand_length=0.19, side="RIGHT", location=(0.0, 0.0, 0
         raise HandshapeError(half_way_message("Add Hand", exc)) from exc
     context.scene.handshape.hand = hand
     return hand
-
-
-def check_hand(hand) -> None:
-    """Raise HandshapeError unless `hand` is a complete Handshape armature."""
-    if hand is None:
-        raise HandshapeError("No hand: add one with Add Hand or set Scene > Handshape > Hand")
-    if hand.type == "ARMATURE" and hand.handshape.character:
-        raise HandshapeError(character_message(hand))
-    if hand.type != "ARMATURE" or not hand.handshape.is_hand:
-        raise HandshapeError(f"'{hand.name}' is not a Handshape hand: add one with Add Hand")
-    side = hand.handshape.side
-    wanted = [rig_layout.bone_name(s, side) for s in (rig_layout.ROOT,) + rig_layout.SEGMENTS]
-    missing = [b for b in wanted if b not in hand.pose.bones]
-    if missing:
-        raise HandshapeError(f"Hand '{hand.name}' is missing bones {', '.join(missing[:4])}"
-                             f"{' ...' if len(missing) > 4 else ''} (renamed or deleted): rename them back or "
-                             "undo the edit, or add a new hand")
-
-
-def check_local_hand(hand) -> None:
-    """`check_hand`, and the hand must be local: its pose and results are written."""
-    check_hand(hand)
-    if hand.library is not None or hand.data.library is not None:
-        raise HandshapeError(linked_message(f"Hand '{hand.name}'"))
-
-
-def model_for(hand) -> HandModel:
-    """The hand model a hand was built from, at its hand length and side."""
-    check_hand(hand)
-    hs = hand.handshape
-    try:
-        return load_model(hs.rig_file or None, hand_length=hs.hand_length, side=hs.side)
-    except (ModelError, ValueError) as exc:
-        raise HandshapeError(f"Hand '{hand.name}': {exc}") from None
-
-
-def set_joint_angles(hand, angles: dict, update=True) -> None:
-    """Set joint rotations (degrees) by DOF name; limits and couplings act in the evaluated pose."""
-    check_local_hand(hand)
-    unknown = sorted(set(angles) - set(DOF_NAMES))
-    if unknown:
-        raise HandshapeError(f"Unknown DOF {', '.join(unknown)}: use {', '.join(DOF_NAMES)}")
-    bad = {k: v for k, v in angles.items() if not math.isfinite(float(v))}
-    if bad:
-        raise HandshapeError(f"Joint angles must be finite numbers, got {bad}")
-    pose.set_angles(hand, angles)
-    if update:
-        bpy.context.view_layer.update()
-
-
-def get_joint_angles(hand) -> dict:
-    """Joint angles (degrees) of the evaluated pose: after limits and the DIP coupling."""
-    check_hand(hand)
-    return pose.angles(hand)
-
-
-def reset_pose(hand) -> None:
-    """All joints to zero and the wrist to the rest pose."""
-    check_local_hand(hand)
-    pose.reset(hand)
-    bpy.context.view_layer.update()
-
-
-def set_dip_coupling(hand, enabled: bool) -> None:
-    check_local_hand(hand)
-    hand[rig.DIP_PROPERTY] = bool(enabled)
-    # Writing an ID property from Python does not tag the drivers that read it.
-    hand.update_tag()
-    bpy.context.view_layer.update()
-
-
-def segments(hand) -> dict:
-    """{bone name: (head, tail, radius)} of every skin segment, world space, evaluated pose."""
-    check_hand(hand)
-    return pose.segments(hand)
-
-
-def set_wrist(hand, wrist, update=True):
-    """Pose the root bone so that the hand frame sits at `wrist` (4x4, armature space)."""
-    pose.set_wrist(hand, wrist)
-    if update:
-        bpy.context.view_layer.update()
-
-
-def get_wrist(hand):
-    """The hand frame's pose in armature space (4x4 nested lists) from the root bone."""
-    return pose.wrist(hand)
 
 
 # -- objects ----------------------------------------------------------------------------------
@@ -247,19 +162,23 @@ def _options(grasp, friction, ranking, keep, seed) -> PlanOptions:
     return PlanOptions(grasp=grasp, friction=friction, ranking=ranking, keep=keep, seed=seed)
 
 
-def plan(hand, target, grasp="PINCH", friction=0.5, ranking="EPSILON", keep=5, seed=0) -> precision.PlanResult:
+def plan(hand, target, grasp="PINCH", friction=0.5, ranking="EPSILON", keep=5, seed=0, wrist=None):
     """Plan a precision grasp of `target` by `hand` without changing the scene.
 
     `grasp` is a grasp type or a whole `solver.precision.PlanOptions`; `keep` is how many
-    ranked candidates come back. Returns the solver's PlanResult; poses and points are in
-    the hand's armature space.
+    ranked candidates come back. `wrist` MOVE (a Handshape hand's default) places the hand,
+    KEEP (a character's) moves only the digits from where they are. Returns the solver's
+    PlanResult; poses and points are in the hand's armature space (world for a character).
     """
-    return progress.run(plan_steps(hand, target, grasp, friction, ranking, keep, seed))
+    return progress.run(plan_steps(hand, target, grasp, friction, ranking, keep, seed, wrist))
 
 
-def plan_steps(hand, target, grasp="PINCH", friction=0.5, ranking="EPSILON", keep=5, seed=0):
+def plan_steps(hand, target, grasp="PINCH", friction=0.5, ranking="EPSILON", keep=5, seed=0, wrist=None):
     """`plan` as a solve of (fraction, stage) steps (solver/progress.py), for progress and Esc in the GUI."""
     options = _options(grasp, friction, ranking, keep, seed)
+    _check_wrist(wrist)
+    if characters.is_character(hand):
+        return (yield from characters.plan_steps(hand, target, options, wrist, bpy.context))
     _check_grasp_inputs(hand, target)
     model = model_for(hand)
     bpy.context.view_layer.update()  # world matrices of objects moved since the last update
@@ -269,7 +188,9 @@ def plan_steps(hand, target, grasp="PINCH", friction=0.5, ranking="EPSILON", kee
             hand, target, check_size=lambda extents: precision.check_size(model, options.grasp, extents)),
             0.0, 0.3)  # reading a big mesh can take longer than planning on it
         hold = options.ranking == "HOLD"  # the solver ranks by epsilon, the physics check after it
-        solve = precision.plan_steps(model, surface, replace(options, ranking="EPSILON") if hold else options)
+        o = replace(options, ranking="EPSILON") if hold else options
+        solve = precision.plan_steps(model, surface, o) if wrist != "KEEP" else plan_kept_steps(
+            model, surface, o, np.array(pose.wrist(hand)), np.radians([pose.angles(hand)[d] for d in DOF_NAMES]))
         result = yield from progress.scaled(solve, 0.3, 0.9 if hold else 1.0)
     except PlanningError as exc:
         raise HandshapeError(f"Cannot grasp '{target.name}': {exc}") from None
@@ -280,8 +201,9 @@ def plan_steps(hand, target, grasp="PINCH", friction=0.5, ranking="EPSILON", kee
 
 
 def apply_candidate(hand, index=None):
-    """Pose the hand as a stored candidate (the active one by default)."""
-    check_local_hand(hand)
+    """Pose the hand as a stored candidate (the active one by default); a character's is keyed."""
+    if not characters.is_character(hand):  # a character's armature is checked where it is used
+        check_local_hand(hand)
     hs = hand.handshape
     if not len(hs.candidates):
         raise HandshapeError(f"Hand '{hand.name}' has no stored grasp: click Calculate first")
@@ -290,24 +212,32 @@ def apply_candidate(hand, index=None):
         raise HandshapeError(f"Candidate {index + 1} does not exist: '{hand.name}' has {len(hs.candidates)}, "
                              f"pick 1-{len(hs.candidates)}")
     cand = hs.candidates[index]
-    results.pose_as(hand, cand)
-    bpy.context.view_layer.update()
+    if characters.is_character(hand):
+        characters.show_candidate(hand, cand, bpy.context)
+    else:
+        results.pose_as(hand, cand)
+        bpy.context.view_layer.update()
     hs.active_candidate = index
     return cand
 
 
-def calculate(hand, target, grasp="PINCH", friction=0.5, ranking="EPSILON", keep=5, seed=0):
-    """Plan, store the ranked candidates on the hand and pose it as the best one.
+def calculate(hand, target, grasp="PINCH", friction=0.5, ranking="EPSILON", keep=5, seed=0, wrist=None):
+    """Plan, store the ranked candidates on the hand and pose it as the best one (`wrist` as
+    in `plan`; a character's hand is keyed at the current frame, see characters.py).
 
     When nothing is valid it is a refusal (SPEC 9): the result comes back with the reason, and
     the hand, its pose and its stored grasp stay as they were.
     """
-    return progress.run(calculate_steps(hand, target, grasp, friction, ranking, keep, seed))
+    return progress.run(calculate_steps(hand, target, grasp, friction, ranking, keep, seed, wrist))
 
 
-def calculate_steps(hand, target, grasp="PINCH", friction=0.5, ranking="EPSILON", keep=5, seed=0):
+def calculate_steps(hand, target, grasp="PINCH", friction=0.5, ranking="EPSILON", keep=5, seed=0, wrist=None):
     """`calculate` as a solve of steps; the scene changes only after the last one."""
-    result = yield from plan_steps(hand, target, grasp, friction, ranking, keep, seed)
+    if characters.is_character(hand):
+        _check_wrist(wrist)
+        return (yield from characters.calculate_steps(hand, target, _options(grasp, friction, ranking, keep, seed),
+                                                      wrist, bpy.context))
+    result = yield from plan_steps(hand, target, grasp, friction, ranking, keep, seed, wrist)
     if not result.valid:
         return result  # the previous grasp stays stored and posed
     with transaction.hand_write(hand, "Calculate"):
@@ -380,9 +310,13 @@ def _check_wrap_inputs(hand, target, approach):
         raise HandshapeError(f"Unknown approach {approach!r}: use PALM_NORMAL or CUSTOM")
 
 
-def _check_wrap_settings(step_degrees, frame_start, frame_end, wrist):
+def _check_wrist(wrist):
     if wrist not in (None, "MOVE", "KEEP"):
         raise HandshapeError(f"Unknown wrist {wrist!r}: use MOVE or KEEP")
+
+
+def _check_wrap_settings(step_degrees, frame_start, frame_end, wrist):
+    _check_wrist(wrist)
     if not (0.1 <= float(step_degrees) <= 20.0):
         raise HandshapeError(f"Step {step_degrees} degrees is outside 0.1-20")
     if not (isinstance(frame_start, int) and isinstance(frame_end, int)) or \

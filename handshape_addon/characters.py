@@ -3,12 +3,13 @@
     hand = hs.use_character("rig", "RIGHT")   # the armature becomes the scene's hand
     hand.report   # "Rigify generated rig, right hand: 5 digits, 15 phalanges, 4 metacarpals, ..."
     hs.wrap(rig, target)   # the digits close from where the animator put the hand (wrist KEEP)
+    hs.calculate(rig, target, grasp="PINCH")   # the best pinch reachable from there, keyed
 
 Only a recognised hand changes the scene: the armature is marked as a character hand of
 that side and becomes `Scene.handshape.hand`; every refusal leaves everything as it was.
-A wrap plans in world space with the solver's kinematics on the character's joints
-(`solver.character_hand`) and keys only the rotation channels of the bones the animator
-turns (Rigify's FK controls), in their own rotation modes.
+A wrap or a precision plan (solver.precision_keep) runs in world space with the solver's
+kinematics on the character's joints (`solver.character_hand`) and keys only the rotation
+channels of the bones the animator turns (Rigify's FK controls), in their own rotation modes.
 """
 from __future__ import annotations
 
@@ -16,21 +17,23 @@ from dataclasses import dataclass
 
 import bpy
 import numpy as np
+from mathutils import Matrix
 
-from .blender import keys, transaction
+from .blender import keys, results, transaction
 from .blender import target as targets
 from .blender.bvh import BVHOverlapQuery
 from .blender.character import posed_world, rest_bones, rest_world, rotation_channel, skin_samples, turn_bones
 from .errors import HandshapeError, kind_phrase, linked_message, object_mode_message
-from .solver import SIDES, animation, progress
+from .solver import SIDES, animation, precision, progress
 from .solver import wrap as wrap_solver
 from .solver.character import CharacterError, CharacterHand, recognise
 from .solver.character_hand import bone_rotations, character_model as solver_model, current_angles, posed_wrist
 from .solver.character_model import CharacterMeasurement, measure
 from .solver.character_names import CONVENTIONS
 from .solver.character_skin import skin_radii
-from .solver.errors import WrapError
+from .solver.errors import PlanningError, WrapError
 from .solver.model import FINGERS, HandModel
+from .solver.precision_keep import plan_kept_steps
 from .solver.wrap_keep import wrap_kept_steps
 
 LABELS = {c.key: c.label for c in CONVENTIONS}
@@ -162,6 +165,10 @@ def key_schedule(hand, rig: CharacterRig, schedule, frame_start, frame_end):
     props = {c: rotation_channel(hand.pose.bones[c]) for c in controls.values()}
     channels = [(f'pose.bones["{c}"].{prop}', i) for c, (prop, n) in props.items() for i in range(n)]
     keys.clear_range(hand, channels, frame_start, frame_end)
+    # Editing the F-curves tags the animation: the next update puts the animated values back
+    # on the bones, so it must come now, not after the first level is turned (else a control
+    # keyed elsewhere would lose its turn before it is keyed).
+    bpy.context.view_layer.update()
     rest = {s: rig.found.rest[c].matrix for s, c in controls.items()}
     previous = None
     for key in schedule:
@@ -184,9 +191,7 @@ def _store_wrap(hand, target, result, rig):
 
 def wrap_steps(hand, target, wrist, step_degrees, frame_start, frame_end, context):
     """The wrap of a character's hand with its wrist kept: api.wrap_steps for a character."""
-    if wrist == "MOVE":
-        raise HandshapeError(f"'{hand.name}' is a character's hand: its wrap keeps the wrist where the animator put "
-                             "it (wrist KEEP); moving a character's wrist is not supported yet")
+    _kept_wrist(hand, wrist, "wrap")
     targets.check_target(target)
     if not targets.hand_scale_ok(hand)[0]:
         raise HandshapeError(f"Armature '{hand.name}' is scaled non-uniformly: give it the same scale on X, Y and Z")
@@ -213,9 +218,76 @@ def wrap_steps(hand, target, wrist, step_degrees, frame_start, frame_end, contex
     return result
 
 
+def _kept_wrist(hand, wrist, what):
+    """Refuse a wrist a character's hand cannot take; KEEP (or the default) it can."""
+    if wrist == "MOVE":
+        raise HandshapeError(f"'{hand.name}' is a character's hand: its {what} keeps the wrist where the animator "
+                             f"put it (wrist KEEP); moving a character's wrist is not supported yet")
+
+
+def _character_plan(hand, target, options, wrist, context):
+    """A solve returning (CharacterRig, PlanResult): the precision plan of a character's hand in
+    world space, only its digits moving from where they are."""
+    _kept_wrist(hand, wrist, "Calculate")
+    if options.ranking == "HOLD":
+        raise HandshapeError(f"'{hand.name}' is a character's hand: the Hold ranking simulates Handshape hands only "
+                             "for now: rank by Epsilon or Centroid")
+    targets.check_target(target)
+    if not targets.hand_scale_ok(hand)[0]:
+        raise HandshapeError(f"Armature '{hand.name}' is scaled non-uniformly: give it the same scale on X, Y and Z")
+    rig = character_rig(hand, context, "Calculate")
+    context.view_layer.update()
+    start = rig.wrist(hand)
+    current = rig.current_angles(hand, start)
+    yield 0.0, "reading the target"
+    try:
+        surface = yield from progress.scaled(targets.surface_steps(
+            hand, target, check_size=lambda extents: precision.check_size(rig.model, options.grasp, extents),
+            space=np.eye(4)), 0.0, 0.3)
+        result = yield from progress.scaled(plan_kept_steps(rig.model, surface, options, start, current), 0.3, 1.0)
+    except PlanningError as exc:
+        raise HandshapeError(f"Cannot grasp '{target.name}' with '{hand.name}': {exc}") from None
+    return rig, result
+
+
+def plan_steps(hand, target, options, wrist, context):
+    """api.plan_steps for a character's hand (wrist KEEP); poses and points are in world space."""
+    _, result = yield from _character_plan(hand, target, options, wrist, context)
+    return result
+
+
+def _pose_candidate(hand, rig, angles, context):
+    """Pose the digits' controls at solver `angles` from where the hand is now, keyed at the
+    current frame as the wrap keys them (their rotation channels only): without a key the
+    pose would not survive the next frame change of an animated character."""
+    frame = context.scene.frame_current
+    key_schedule(hand, rig, [animation.Key(frame, np.asarray(angles, float), rig.wrist(hand))], frame, frame)
+
+
+def calculate_steps(hand, target, options, wrist, context):
+    """api.calculate_steps for a character's hand: the candidates stored on it (contacts named
+    by its deforming bones), the best posed and keyed; nothing changes when none is valid."""
+    rig, result = yield from _character_plan(hand, target, options, wrist, context)
+    if not result.valid:
+        return result  # the previous grasp stays stored and posed
+    with transaction.hand_write(hand, "Calculate", context):
+        results.store_plan(hand, target, result, to_world=Matrix.Identity(4),
+                           bone_name=lambda segment: rig.found.measured[segment])
+        _pose_candidate(hand, rig, result.best.angles, context)
+    return result
+
+
+def show_candidate(hand, candidate, context):
+    """Pose a character's hand as a stored candidate (api.apply_candidate), keyed at the current frame."""
+    rig = character_rig(hand, context, "Show Candidate")
+    context.view_layer.update()
+    with transaction.hand_write(hand, "Show Candidate", context):
+        _pose_candidate(hand, rig, candidate.angles, context)
+
+
 def character_message(hand):
     """The refusal for what only Handshape hands do yet, asked of a character's hand."""
     label = LABELS.get(hand.handshape.character, hand.handshape.character)
-    return (f"'{hand.name}' is a character's hand ({label}, {hand.handshape.side.lower()}): Calculate, Show "
-            "Candidate, Animate and Test Grip work on Handshape hands only for now (Wrap works on it, the wrist "
-            "kept): add one with Add Hand")
+    return (f"'{hand.name}' is a character's hand ({label}, {hand.handshape.side.lower()}): Animate and Test Grip "
+            "work on Handshape hands only for now (Calculate, Show Candidate and Wrap work on it, the wrist kept): "
+            "add one with Add Hand")

@@ -95,8 +95,9 @@ class HANDSHAPE_PT_grasp(HandshapePanel, bpy.types.Panel):
         layout.prop(s, "friction")
         layout.prop(s, "ranking")
         layout.prop(s, "keep")
+        layout.prop(s, "wrist")  # Calculate's and the Wrap's
         op = layout.operator("handshape.calculate", icon="PLAY")
-        op.grasp, op.friction, op.ranking, op.keep = s.grasp, s.friction, s.ranking, s.keep
+        op.grasp, op.friction, op.ranking, op.keep, op.wrist = s.grasp, s.friction, s.ranking, s.keep, s.wrist
         col = layout.column(align=True)
         col.prop(s, "frame_start")
         col.prop(s, "frame_end")
@@ -104,7 +105,6 @@ class HANDSHAPE_PT_grasp(HandshapePanel, bpy.types.Panel):
         op.frame_start, op.frame_end = s.frame_start, s.frame_end
         box = layout.box()
         box.label(text="Power Grasp")
-        box.prop(s, "wrist")
         box.prop(s, "approach")
         if s.approach == "CUSTOM":
             box.prop(s, "direction")

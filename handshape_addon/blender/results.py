@@ -45,26 +45,29 @@ def _store_candidate(item, cand, grasp):
         _store_hold(item.hold, m["hold"])
 
 
-def _store_contacts(item, contacts, side, hand_matrix, target_inverse):
+def _store_contacts(item, contacts, bone_name, hand_matrix, target_inverse):
     rot, trot = hand_matrix.to_3x3(), target_inverse.to_3x3()
     for c in contacts:
         ci = item.contacts.add()
-        ci.digit, ci.segment, ci.gap = c.digit, rig_layout.bone_name(c.segment, side), c.gap
+        ci.digit, ci.segment, ci.gap = c.digit, bone_name(c.segment), c.gap
         world = hand_matrix @ _vec(c.point)
         normal = (rot @ _vec(c.normal)).normalized()
         ci.point, ci.normal = world, normal
         ci.point_local, ci.normal_local = target_inverse @ world, (trot @ normal).normalized()
 
 
-def store_plan(hand, target, result):
-    """Keep the ranked candidates of a PlanResult on the hand (points world and object space)."""
+def store_plan(hand, target, result, to_world=None, bone_name=None):
+    """Keep the ranked candidates of a PlanResult on the hand (points world and object space).
+
+    `to_world` (a Matrix) maps the plan's space to world, by default the hand's armature
+    space; `bone_name(segment)` names a contact's bone, by default the Handshape hand's."""
     hs = hand.handshape
     hs.candidates.clear()
-    mw, tw_inv = hand.matrix_world, target.matrix_world.inverted()
+    mw, tw_inv = hand.matrix_world if to_world is None else to_world, target.matrix_world.inverted()
     for cand in result.candidates:
         item = hs.candidates.add()
         _store_candidate(item, cand, result.grasp)
-        _store_contacts(item, cand.contacts, hs.side, mw, tw_inv)
+        _store_contacts(item, cand.contacts, bone_name or (lambda s: rig_layout.bone_name(s, hs.side)), mw, tw_inv)
     hs.active_candidate = 0
     hs.result_target = target.name
     hs.result_seconds = result.seconds

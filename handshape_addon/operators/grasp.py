@@ -4,7 +4,7 @@ Calculate and Wrap are stepped solves (operators/base.py): progress and Esc in t
 import bpy
 from bpy.props import EnumProperty, FloatProperty, FloatVectorProperty, IntProperty
 
-from .. import api
+from .. import api, characters
 from ..errors import kind_phrase, linked_message
 from ..properties import (APPROACH_ITEMS, GRASP_ITEMS, RANKING_ITEMS, SHAPE_ITEMS, WRIST_ITEMS, friction_property,
                           keep_property)
@@ -96,13 +96,14 @@ class HANDSHAPE_OT_calculate(SteppedOperator, bpy.types.Operator):
     friction: friction_property()
     ranking: EnumProperty(name="Ranking", items=RANKING_ITEMS, default="EPSILON")
     keep: keep_property()
+    wrist: EnumProperty(name="Wrist", items=WRIST_ITEMS, default="DEFAULT")
 
     poll = classmethod(target_poll)
 
     def steps(self, context):
         s = context.scene.handshape
         options = api.PlanOptions(grasp=self.grasp, friction=self.friction, ranking=self.ranking, keep=self.keep)
-        return api.calculate_steps(s.hand, s.target, options)
+        return api.calculate_steps(s.hand, s.target, options, wrist=None if self.wrist == "DEFAULT" else self.wrist)
 
     def finish(self, context, result):
         s = context.scene.handshape
@@ -113,10 +114,12 @@ class HANDSHAPE_OT_calculate(SteppedOperator, bpy.types.Operator):
                                      "higher friction or another placement of the object")
             return {"CANCELLED"}
         m = result.best.metrics
+        # A character's digits are keyed where its animator keys them (characters.py).
+        keyed = f", keyed at frame {context.scene.frame_current}" if characters.is_character(s.hand) else ""
         return super().finish(context, f"{name.capitalize()} grasp of '{s.target.name}' in "
                                        f"{result.seconds * 1000:.0f} ms: epsilon {m['epsilon']:.3f}, "
                                        f"u {m['u'] * 1000:.1f} mm, {sum(c.valid for c in result.candidates)} valid "
-                                       f"of {len(result.candidates)} kept")
+                                       f"of {len(result.candidates)} kept{keyed}")
 
 
 class HANDSHAPE_OT_show_candidate(ApiOperator, bpy.types.Operator):

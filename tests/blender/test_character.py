@@ -243,12 +243,16 @@ def test_the_active_armature_is_the_default(capfd):
     assert bpy.context.scene.handshape.hand == obj
 
 
-def test_a_character_hand_is_not_posed_by_the_grasp_operators_yet():
+def test_a_character_hand_is_not_animated_nor_its_wrist_moved_yet():
     obj = mixamo_armature()
     api.use_character(obj.name, "RIGHT")
     target = api.add_object(shape="CYLINDER", location=(0.0, 0.0, 1.0))
-    with pytest.raises(HandshapeError, match=r"'Armature' is a character's hand \(Mixamo rig, right\): Calculate"):
-        api.calculate(obj, target)
+    with pytest.raises(HandshapeError, match=r"'Armature' is a character's hand \(Mixamo rig, right\): Animate and "
+                                             r"Test Grip work on Handshape hands only for now \(Calculate, Show "
+                                             r"Candidate and Wrap work on it, the wrist kept\)"):
+        api.animate(obj)
+    with pytest.raises(HandshapeError, match="Calculate keeps the wrist where the animator put it"):
+        api.calculate(obj, target, wrist="MOVE")
 
 
 def linked_metarig(tmp_path):

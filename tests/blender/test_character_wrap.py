@@ -132,11 +132,17 @@ def test_rigify_wrap_both_hands_keeps_the_wrist_and_keys_the_fk_controls(rig):
         assert rig.handshape.wrap_target == target.name and f"DEF-f_index.03.{s}" in rig.handshape.wrap_contacts
         # The closing starts from the fingers' pose before the wrap, as near as the solver's joints
         # take it (they flex in planes square to the palm, Rigify's rolled fingers curl a little
-        # out of them: 4 to 9 mm at the tips); the thumb's base rolls out of the palm's way.
+        # out of them: 4 to 12 mm at the tips); the thumb's base rolls out of the palm's way.
         bpy.context.scene.frame_set(1)
-        tips = {seg: tail for seg, (_, tail) in def_capsules(rig, crig).items() if seg.endswith("distal")}
+        start = def_capsules(rig, crig)
+        tips = {seg: tail for seg, (_, tail) in start.items() if seg.endswith("distal")}
         moved = {seg: float(np.linalg.norm(tips[seg] - tips_before[seg])) for seg in tips}
-        assert all(moved[f"{f}_distal"] < 0.012 for f in ("index", "middle", "ring", "little")), moved
+        assert all(moved[f"{f}_distal"] < 0.013 for f in ("index", "middle", "ring", "little")), moved
+        # The first key is the closing's start, even on a control the animator keyed elsewhere
+        # (f_index.01.R at frame 100: its F-curve, once edited, must not put its old value back).
+        heads, tails, _ = placed_capsules(crig.model, result.start_angles, result.wrist)
+        for i, segment in enumerate(SEGMENTS):
+            assert np.linalg.norm(start[segment][1] - tails[i]) < 1e-3, (side, segment)
         bpy.context.scene.frame_set(60)
     assert keyed(rig)[('pose.bones["torso"].location', 1)] == theirs[('pose.bones["torso"].location', 1)]
     assert (100.0, 1.0) in keyed(rig)[('pose.bones["f_index.01.R"].rotation_quaternion', 0)]
