@@ -18,7 +18,7 @@ from pathlib import Path
 import bpy
 from mathutils import Vector
 
-from . import api, grip, pool, records, registration
+from . import api, characters, grip, pool, records, registration
 from .blender import gltf
 
 # Where a new hand puts the object: in front of its fingers, palm side (hand frame, metres).
@@ -116,7 +116,8 @@ def _grasp(hand, target, grasp, task):
         options = api.PlanOptions(grasp=grasp, friction=friction, keep=max(task.get("candidates", 1), 1),
                                   seed=task.get("seed", 0))
         result = api.calculate(hand, target, options)
-        if result.valid:
+        # A character's grasp is keyed where Calculate posed it: its reach is not animated yet.
+        if result.valid and not characters.is_character(hand):
             api.animate(hand, frames[0], frames[1])
         bodies, poses = records.plan_records(hand, target, result, options.keep), result.candidates
     if task.get("physics"):

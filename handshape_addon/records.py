@@ -64,6 +64,8 @@ def plan_records(hand, target, result, keep):
     if not result.candidates:
         return [{"rank": 1, "valid": False, "reason": result.reason}]
     to_object = object_from_armature(hand, target)
+    if characters.is_character(hand):  # a character's plan is in world space
+        to_object = to_object @ hand.matrix_world.inverted()
     bodies = []
     for rank, cand in enumerate(result.candidates[:keep], 1):
         m = _metrics(cand.metrics)

@@ -5,12 +5,15 @@ keyed on the FK finger controls only, the hand itself not moved.
 As in test_character_wrap.py each check measures the character: the DEF bones' posed heads
 and tails (what its mesh follows) against the solver's capsules and against the cylinder.
 """
+import json
+import math
+
 import bpy
 import numpy as np
 import pytest
 
 from blender_helpers import full_state, state_diff
-from handshape_addon import api, characters
+from handshape_addon import api, characters, cli
 from handshape_addon.errors import HandshapeError
 from handshape_addon.solver.geometry_ops import normalize
 from handshape_addon.solver.kinematics import SEGMENTS, forward_kinematics
@@ -126,7 +129,7 @@ def test_rigify_calculate_keeps_the_wrist_and_keys_the_fk_controls(rig, grasp, s
     assert_on_the_cylinder(rig, crig, hs.candidates[0], centre, axis)
 
 
-def test_rigify_calculate_out_of_reach_changes_nothing_and_says_how_far(rig):
+def test_rigify_calculate_out_of_reach_changes_nothing_and_says_how_far(rig, tmp_path):
     crig, target, centre, axis = cylinder_between_thumb_and_index(rig, "RIGHT", away=0.12)
     before = full_state()
     result = api.calculate(rig, target, grasp="PINCH")
@@ -147,6 +150,15 @@ def test_rigify_calculate_out_of_reach_changes_nothing_and_says_how_far(rig):
     # Moved back into reach, the operator with the Wrist option KEEP poses the character.
     target.location = tuple(centre - 0.12 * crig.wrist(rig)[:3, 1])
     bpy.context.view_layer.update()
+    source = tmp_path / "character.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(source), copy=True)
     assert bpy.ops.handshape.calculate(grasp="PINCH", wrist="KEEP") == {"FINISHED"}
     assert rig.handshape.candidates[0].valid
     assert_on_the_cylinder(rig, crig, rig.handshape.candidates[0], centre - 0.12 * crig.wrist(rig)[:3, 1], axis)
+    # The command line plans for the scene's character hand too, its record in the object's frame.
+    assert cli.command(["grasp", "--input", str(source), "--type", "PINCH", "--json", str(tmp_path / "out.json")]) == 0
+    record = json.loads((tmp_path / "out.json").read_text())
+    assert record["valid"], record
+    assert {c["digit"] for c in record["contacts"]} == {"thumb", "index"}
+    for contact in record["contacts"]:  # on the cylinder's side, in its own frame (axis along z)
+        assert math.hypot(*contact["point"][:2]) == pytest.approx(RADIUS, abs=2e-4)
