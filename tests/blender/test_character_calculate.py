@@ -162,3 +162,25 @@ def test_rigify_calculate_out_of_reach_changes_nothing_and_says_how_far(rig, tmp
     assert {c["digit"] for c in record["contacts"]} == {"thumb", "index"}
     for contact in record["contacts"]:  # on the cylinder's side, in its own frame (axis along z)
         assert math.hypot(*contact["point"][:2]) == pytest.approx(RADIUS, abs=2e-4)
+
+
+def test_wrist_keep_on_a_handshape_hand_plans_the_digits_where_the_hand_is():
+    hand = api.add_hand(location=(0.1, -0.2, 0.3))
+    hand.rotation_euler = (0.3, -0.2, 0.9)
+    bpy.context.view_layer.update()
+    model = api.model_for(hand)
+    wrist = np.array(hand.matrix_world) @ np.array(api.get_wrist(hand))
+    pose = forward_kinematics(model, preshape_angles(model))
+    thumb, index = (wrist[:3, :3] @ pose.fingertip(d) + wrist[:3, 3] for d in ("thumb", "index"))
+    line = normalize(index - thumb)
+    axis = normalize(np.cross(line, wrist[:3, 1]))
+    turn = Matrix(np.column_stack([line, np.cross(axis, line), axis]).tolist()).to_euler()
+    target = api.add_object(shape="CYLINDER", dimensions=(2 * RADIUS, 2 * RADIUS, HEIGHT),
+                            location=tuple((thumb + index) / 2), rotation=tuple(turn))
+    before = api.get_wrist(hand)
+    result = api.calculate(hand, target, grasp="PINCH", wrist="KEEP")
+    assert result.valid, result.reason
+    np.testing.assert_allclose(api.get_wrist(hand), before, atol=1e-6)
+    for cand in result.candidates:
+        np.testing.assert_array_equal(cand.wrist, np.array(before))  # armature space, as it was
+    assert hand.handshape.candidates[0].valid
