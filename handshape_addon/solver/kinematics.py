@@ -116,34 +116,13 @@ def segment_radius(model: HandModel, segment: str) -> float:
 
 
 def finger_frames(model: HandModel, finger: str, q, with_metacarpal=True):
-    """Right-hand frames of one finger (thesis 3.3.2, fingers offset along z).
-
-    The chain is T(mcp) Ry(abd) Rz(mcp), then Tx(length) Rz(flexion) per phalanx: after the
-    abduction every turn is about the same z, so each frame is Ry(abd) Rz(sum of flexions)
-    at mcp + Ry(abd) (planar sum of the lengths), written entry by entry instead of as
-    chained 4x4 products (most of a plan's kinematics is this, over thousands of poses)."""
+    """Right-hand frames of one finger (thesis 3.3.2, fingers offset along z)."""
     f = model.fingers[finger]
     abd, mcp, pip, dip = (q[..., DOF_INDEX[f"{finger}_{d}"]] for d in ("abd", "mcp", "pip", "dip"))
-    ca, sa = np.cos(abd), np.sin(abd)
-    frames = {}
-    x = y = 0.0
-    turn = mcp
-    for part, flexion, length in (("proximal", None, None), ("middle", pip, f.lengths[0]),
-                                  ("distal", dip, f.lengths[1])):
-        if flexion is not None:
-            x = x + length * np.cos(turn)
-            y = y + length * np.sin(turn)
-            turn = turn + flexion
-        c, s = np.cos(turn), np.sin(turn)
-        m = np.zeros(np.shape(turn) + (4, 4))
-        m[..., 0, 0], m[..., 0, 1], m[..., 0, 2] = ca * c, -ca * s, sa
-        m[..., 1, 0], m[..., 1, 1] = s, c
-        m[..., 2, 0], m[..., 2, 1], m[..., 2, 2] = -sa * c, sa * s, ca
-        m[..., 0, 3] = f.mcp[0] + ca * x
-        m[..., 1, 3] = f.mcp[1] + y
-        m[..., 2, 3] = f.mcp[2] - sa * x
-        m[..., 3, 3] = 1.0
-        frames[f"{finger}_{part}"] = m
+    proximal = _fixed(translation=f.mcp) @ _rot(abd, "y") @ _rot(mcp, "z")
+    middle = proximal @ _along_x(f.lengths[0]) @ _rot(pip, "z")
+    distal = middle @ _along_x(f.lengths[1]) @ _rot(dip, "z")
+    frames = {f"{finger}_proximal": proximal, f"{finger}_middle": middle, f"{finger}_distal": distal}
     if with_metacarpal:
         frames[f"{finger}_metacarpal"] = np.broadcast_to(_metacarpal_frame_cached(f.metacarpal_base, f.mcp),
                                                          q.shape[:-1] + (4, 4))
