@@ -226,7 +226,11 @@ def templates(model, grasp, widths, per_variant=5):
         pick = np.argsort(score[:, :square], axis=1)[:, :share]
         ok = np.isfinite(np.take_along_axis(score, pick, axis=1))
         if square < len(lib["q"]):
-            thin = square + np.argsort(score[:, square:], axis=1)[:, :share]
+            # Fewer thin poses than picks (a hand of other proportions): past the thin ones the
+            # square pick stays, not ok.
+            thin = pick.copy()
+            order = square + np.argsort(score[:, square:], axis=1)[:, :pick.shape[1]]
+            thin[:, :order.shape[1]] = order
             pick = np.where(ok, pick, thin)
             ok = np.isfinite(np.take_along_axis(score, pick, axis=1))
         picks.append(pick)

@@ -63,3 +63,22 @@ def test_oblique_templates_only_where_no_square_one_is_near():
     rows = [[np.flatnonzero((lib["q"] == q).all(axis=1))[0] for q in tpl["q"][k][tpl["ok"][k]]] for k in range(2)]
     assert rows[0] and oblique[rows[0]].all()
     assert rows[1] and not oblique[rows[1]].any()
+
+
+def test_templates_with_fewer_thin_poses_than_picks(monkeypatch):
+    """A library with only two oblique thin poses (a hand of other proportions can have few)
+    still gives every width its picks: the thin ones where no square pose is near, and the
+    rest marked not ok, never an error."""
+    model = load_model()
+    full = opposition_library(model, "LATERAL")
+    square = full["square"]
+    keep = np.r_[np.arange(square), square + np.argsort(full["width"][square:])[:2]]
+    lib = {k: (v[keep] if isinstance(v, np.ndarray) and len(v) == len(full["q"]) else v) for k, v in full.items()}
+    monkeypatch.setattr("handshape_addon.solver.precision.templates.opposition_library", lambda m, g: lib)
+    thin_width = float(lib["width"][square:].min())
+    tpl = templates(model, "LATERAL", [thin_width, 0.03])
+    assert tpl["q"].shape[:2] == tpl["ok"].shape
+    picked = tpl["q"][0][tpl["ok"][0]]
+    assert 1 <= len(picked) <= 2 * len(np.unique(lib["variant"]))
+    assert all(np.flatnonzero((lib["q"] == q).all(axis=1))[0] >= square for q in picked)
+    assert tpl["ok"][1].any()
