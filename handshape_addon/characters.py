@@ -192,13 +192,7 @@ def _store_wrap(hand, target, result, rig):
 def wrap_steps(hand, target, wrist, step_degrees, frame_start, frame_end, context):
     """The wrap of a character's hand with its wrist kept: api.wrap_steps for a character."""
     _kept_wrist(hand, wrist, "wrap")
-    targets.check_target(target)
-    if not targets.hand_scale_ok(hand)[0]:
-        raise HandshapeError(f"Armature '{hand.name}' is scaled non-uniformly: give it the same scale on X, Y and Z")
-    rig = character_rig(hand, context, "Wrap")
-    context.view_layer.update()
-    start = rig.wrist(hand)
-    current = rig.current_angles(hand, start)
+    rig, start, current = _posed_rig(hand, target, context, "Wrap")
     yield 0.0, "reading the target"
     try:
         surface, (verts, tris) = yield from progress.scaled(targets.surface_steps(
@@ -218,6 +212,18 @@ def wrap_steps(hand, target, wrist, step_degrees, frame_start, frame_end, contex
     return result
 
 
+def _posed_rig(hand, target, context, what):
+    """(rig, wrist, digit angles) of a character's hand as the animator posed it, for `what`
+    (an operation's name) on `target`; refuses a target or an armature it cannot take."""
+    targets.check_target(target)
+    if not targets.hand_scale_ok(hand)[0]:
+        raise HandshapeError(f"Armature '{hand.name}' is scaled non-uniformly: give it the same scale on X, Y and Z")
+    rig = character_rig(hand, context, what)
+    context.view_layer.update()
+    start = rig.wrist(hand)
+    return rig, start, rig.current_angles(hand, start)
+
+
 def _kept_wrist(hand, wrist, what):
     """Refuse a wrist a character's hand cannot take; KEEP (or the default) it can."""
     if wrist == "MOVE":
@@ -232,13 +238,7 @@ def _character_plan(hand, target, options, wrist, context):
     if options.ranking == "HOLD":
         raise HandshapeError(f"'{hand.name}' is a character's hand: the Hold ranking simulates Handshape hands only "
                              "for now: rank by Epsilon or Centroid")
-    targets.check_target(target)
-    if not targets.hand_scale_ok(hand)[0]:
-        raise HandshapeError(f"Armature '{hand.name}' is scaled non-uniformly: give it the same scale on X, Y and Z")
-    rig = character_rig(hand, context, "Calculate")
-    context.view_layer.update()
-    start = rig.wrist(hand)
-    current = rig.current_angles(hand, start)
+    rig, start, current = _posed_rig(hand, target, context, "Calculate")
     yield 0.0, "reading the target"
     try:
         surface = yield from progress.scaled(targets.surface_steps(

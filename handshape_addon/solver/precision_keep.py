@@ -21,15 +21,14 @@ from collections import Counter
 
 import numpy as np
 
-from .errors import PlanningError
 from .kinematics import segment_radius
 from .model import DOF_INDEX, DOF_NAMES, HandModel
 from .precision.contacts import GRASPS, rigid_inverse
-from .precision.plan import check_size, options_of
+from .precision.plan import checked_options
 from .precision.polish import FREE_DOFS, PRESHAPE, DeadZonePenalty, GraspPenalty
 from .precision.rank import finish, rank, score
 from .precision.refine import nearest_on_contact_segment, solve_finger, solve_thumb
-from .precision.results import RANKINGS, PlanOptions, PlanResult
+from .precision.results import PlanOptions, PlanResult
 from .precision.validate import evaluate
 from .progress import run, scaled
 from .surface import proxy_for
@@ -140,12 +139,7 @@ def plan_kept_steps(model: HandModel, surface, options: PlanOptions | str, wrist
     given; a solve of steps (solver/progress.py) returning a PlanResult whose candidates all
     have exactly this wrist."""
     t0 = time.perf_counter()
-    o = options_of(options)
-    if o.ranking not in RANKINGS:
-        raise PlanningError(f"unknown ranking {o.ranking!r}: use EPSILON or CENTROID")
-    if not (0.0 <= o.friction <= 5.0):
-        raise PlanningError(f"friction {o.friction} is outside 0-5")
-    check_size(model, o.grasp, surface.extents)
+    o = checked_options(model, options, surface.extents)
     wrist = np.asarray(wrist, float)
     exact, search = surface, proxy_for(surface)
     query = SurfaceQuery(exact)

@@ -22,7 +22,8 @@ from handshape_addon.solver.wrap import placed_capsules
 from mathutils import Matrix
 
 import test_character_wrap
-from test_character_wrap import HEIGHT, RADIUS, cylinder_gap, def_capsules, keyed, pose_channels
+from test_character_wrap import (HEIGHT, RADIUS, cylinder_gap, def_capsules, keyed, pose_channels,
+                                 turned_handshape_hand)
 
 rig = test_character_wrap.rig  # the fixture: a Rigify generated rig, as the wrap's tests use
 
@@ -165,11 +166,7 @@ def test_rigify_calculate_out_of_reach_changes_nothing_and_says_how_far(rig, tmp
 
 
 def test_wrist_keep_on_a_handshape_hand_plans_the_digits_where_the_hand_is():
-    hand = api.add_hand(location=(0.1, -0.2, 0.3))
-    hand.rotation_euler = (0.3, -0.2, 0.9)
-    bpy.context.view_layer.update()
-    model = api.model_for(hand)
-    wrist = np.array(hand.matrix_world) @ np.array(api.get_wrist(hand))
+    hand, model, wrist = turned_handshape_hand()
     pose = forward_kinematics(model, preshape_angles(model))
     thumb, index = (wrist[:3, :3] @ pose.fingertip(d) + wrist[:3, 3] for d in ("thumb", "index"))
     line = normalize(index - thumb)

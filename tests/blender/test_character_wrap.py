@@ -178,12 +178,16 @@ def test_rigify_wrap_refuses_an_object_out_of_reach_and_the_operator_and_cli_wra
     assert (tmp_path / "out.png").stat().st_size > 10000
 
 
-def test_wrist_keep_on_a_handshape_hand_closes_the_digits_where_the_hand_is():
+def turned_handshape_hand():
+    """(hand, its model, its wrist in world space) of a Handshape hand moved and turned off the origin."""
     hand = api.add_hand(location=(0.1, -0.2, 0.3))
     hand.rotation_euler = (0.3, -0.2, 0.9)
     bpy.context.view_layer.update()
-    model = api.model_for(hand)
-    wrist = np.array(hand.matrix_world) @ np.array(api.get_wrist(hand))
+    return hand, api.model_for(hand), np.array(hand.matrix_world) @ np.array(api.get_wrist(hand))
+
+
+def test_wrist_keep_on_a_handshape_hand_closes_the_digits_where_the_hand_is():
+    hand, model, wrist = turned_handshape_hand()
     local = np.array([0.45 * model.hand_length, model.palm_half_thickness + RADIUS + 0.004, 0.0])
     turn = Vector((0.0, 0.0, 1.0)).rotation_difference(Vector(wrist[:3, 2])).to_euler()
     target = api.add_object(shape="CYLINDER", dimensions=(2 * RADIUS, 2 * RADIUS, HEIGHT),

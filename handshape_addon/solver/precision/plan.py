@@ -67,15 +67,22 @@ def check_size(model: HandModel, grasp, extents):
                             "larger object or a smaller hand")
 
 
-def plan_steps(model: HandModel, surface, options: PlanOptions | str = PlanOptions()):
-    """`plan` as a solve that yields (fraction, stage) between its pieces (solver/progress.py)."""
-    t0 = time.perf_counter()
+def checked_options(model: HandModel, options: PlanOptions | str, extents) -> PlanOptions:
+    """The options (a grasp type's defaults for a name), refused when they or the object's
+    principal `extents` do not fit the grasp."""
     o = options_of(options)
     if o.ranking not in RANKINGS:
         raise PlanningError(f"unknown ranking {o.ranking!r}: use EPSILON or CENTROID")
     if not (0.0 <= o.friction <= 5.0):
         raise PlanningError(f"friction {o.friction} is outside 0-5")
-    check_size(model, o.grasp, surface.extents)
+    check_size(model, o.grasp, extents)
+    return o
+
+
+def plan_steps(model: HandModel, surface, options: PlanOptions | str = PlanOptions()):
+    """`plan` as a solve that yields (fraction, stage) between its pieces (solver/progress.py)."""
+    t0 = time.perf_counter()
+    o = checked_options(model, options, surface.extents)
     w_min, w_max = aperture_limits(model, o.grasp)
     rng = np.random.default_rng(o.seed)
     yield 0.0, "reading the surface"
