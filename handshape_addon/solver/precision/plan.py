@@ -35,7 +35,7 @@ SIZE_SLACK = 1e-3      # templates only start the search: a millimetre either si
 def next_batch(missing, found, tried):
     """How many candidates to refine next for `missing` more valid ones, at the valid rate so
     far (with a floor, so a bad start does not stall): a multi-finger candidate costs about
-    10 ms to refine, and a full batch for the last one or two wasted most of a plan."""
+    10 ms to refine, and a full batch of 12 for the last one or two spends most of them for nothing."""
     rate = max(found / tried, MIN_VALID_RATE)
     return int(np.clip(math.ceil(missing / rate), MIN_REFINE_BATCH, REFINE_BATCH))
 
