@@ -3,21 +3,17 @@ skins brought to contact.
 """
 from __future__ import annotations
 
-import math
 
 import numpy as np
 
 from ..geometry_ops import axis_points, transform_points
 from ..ik import finger_ik, thumb_ik
 from ..kinematics import digit_frames, segment_length, segment_radius
-from ..model import DOF_INDEX
 from .closing import close_finger, place_idle_fingers
 from .contacts import (AXIS_T, CLEARANCE, GRASPS, LATERAL_CLEARANCE, LATERAL_S, PAD_S, SAMPLES_PER_SEGMENT,
                        THUMB_COLUMNS, THUMB_TILTS, contact_segment, finger_columns, rigid_inverse, to_right)
+from .settle import settle_fingers
 from .validate import segment_gaps
-
-PROXY_STEPS_PER_QUERY = 5  # bisection steps of a cheap surface measured in one query
-EXACT_STEPS_PER_QUERY = 2  # and of an exact mesh, whose queries cost per call and per point
 
 
 def digit_clearance(model, surface, digit, q, wrist, skip_segment):
@@ -149,6 +145,14 @@ def contact_axis_points(model, grasp, q, wrist, digit):
 
 
 def refine(model, surface, grasp, c, exact):
+    """Every candidate's digits fitted on the search surface, then finished on the exact one."""
+    q = fit_on_search(model, surface, grasp, c)
+    return finish_on_exact(model, surface, grasp, q, c["wrist"], exact)
+
+
+def fit_on_search(model, surface, grasp, c):
+    """The digits solved onto the candidates' contacts and brought onto the search surface
+    (two passes of `settle_contacts`): the poses the exact pass only finishes."""
     q = c["q"].copy()
     wrist = c["wrist"]
     inv = rigid_inverse(wrist)
@@ -169,138 +173,56 @@ def refine(model, surface, grasp, c, exact):
         # onto the surface where it meets it.
         for previous, f in zip((None,) + digits[1:-1], digits[1:]):
             close_finger(model, surface, q, wrist, f, previous)
-    # Bring every contact skin onto the surface: the axis point nearest the surface is put
-    # exactly one radius above its closest surface point, at the same fraction along the
-    # segment; repeated, this converges on curved surfaces too.
-    for step in range(3):
-        # The last pass measures on the exact surface, so contacts are exact, not proxied.
-        measure = exact if step == 2 else surface
-        measured = {}  # the finger's contact, measured for the thumb and unchanged by it
-        for digit in digits:
-            if digit != "thumb" and len(digits) > 2:
-                continue  # settled together below
-            if digit in measured:
-                nearest, s, r, contact, normal = measured.pop(digit)
-            else:
-                nearest, s, r = nearest_on_contact_segment(model, grasp, q, wrist, measure, digit)
-                contact, normal = measure.closest(nearest)
-            if digit == "thumb" and len(digits) == 2:
-                # Oppose the finger where it actually touches: the thumb goes to where the
-                # finger contact's inward normal leaves the object.
-                f_near, f_s, f_r = nearest_on_contact_segment(model, grasp, q, wrist, measure, digits[1])
-                measured[digits[1]] = (f_near, f_s, f_r) + measure.closest(f_near)
-                # Across from where validation will measure the finger's contact (the middle
-                # of a line contact), each digit settling by its nearest point (no deeper one).
-                f_contact, f_normal = measure.closest(measured_contact(model, grasp, q, wrist, measure, digits[1]))
-                across = measure.exit_point(f_contact, -f_normal)
-                ok = np.isfinite(across).all(axis=1)
-                contact = np.where(ok[:, None], across, contact)
-                normal = np.where(ok[:, None], measure.closest(np.where(ok[:, None], across, contact))[1], normal)
-            target = contact + r * normal
-            if digit == "thumb":
-                solve_thumb(model, q, inv, target, normal, s, surface=measure, wrist=wrist)
-            else:
-                solve_finger(model, grasp, digit, q, inv, target, normal, s, surface=measure, wrist=wrist)
-        if len(digits) > 2:
-            # Several fingers share the far side: each settles by its own flexion, from where it
-            # is (no contact target to measure). A finger's settling moves only its own MCP and
-            # reads only its own segments, so they settle together, in shared queries.
-            settle_fingers(model, surface, q, wrist, digits[1:], exact=exact if step == 2 else None)
-    place_idle_fingers(model, surface, grasp, q, wrist)
+    for _ in range(2):
+        settle_contacts(model, surface, grasp, q, wrist, surface)
     return q
 
 
-def settle_finger(model, surface, q, wrist, finger, span=math.radians(8), steps=10, exact=None):
-    """settle_fingers of one finger."""
-    settle_fingers(model, surface, q, wrist, (finger,), span, steps, exact)
+def finish_on_exact(model, surface, grasp, q, wrist, exact):
+    """The last contact pass measured on the exact surface, so contacts are exact, not
+    proxied; then the fingers outside the grasp placed. Each candidate (row) on its own."""
+    q = q.copy()
+    if len(q):
+        settle_contacts(model, surface, grasp, q, wrist, exact, final=True)
+        place_idle_fingers(model, surface, grasp, q, wrist)
+    return q
 
 
-def settle_fingers(model, surface, q, wrist, fingers, span=math.radians(8), steps=10, exact=None):
-    """Bisect each finger's MCP flexion (its abduction and PIP kept) until its distal skin touches.
-
-    Keeping the abduction keeps the clearance to the neighbours that the closing found.
-    Candidates whose gap does not change sign within +-span keep their pose. Rows are
-    (finger, candidate) pairs, finger-major; each is bisected on its own.
-    """
-    n = len(q)
-    cols = np.array([DOF_INDEX[f"{f}_mcp"] for f in fingers])
-    finger_of, cand = np.repeat(np.arange(len(fingers)), n), np.tile(np.arange(n), len(fingers))
-    col = cols[finger_of]
-    lo_lim, hi_lim = model.limits[col].T
-    lengths = [segment_length(model, f"{f}_distal") for f in fingers]
-    radius = np.array([segment_radius(model, f"{f}_distal") for f in fingers])[finger_of]
-
-    def gap(mcp, measure, rows):
-        """Distal skin gaps (R, P) of `rows` at MCP flexions mcp (R, P), in one query."""
-        pts = np.empty(mcp.shape + (len(AXIS_T), 3))
-        for i, f in enumerate(fingers):
-            part = np.flatnonzero(finger_of[rows] == i)
-            if len(part):
-                trial = np.repeat(q[cand[rows[part]], None], mcp.shape[1], axis=1)
-                trial[..., cols[i]] = mcp[part]
-                w = wrist[cand[rows[part]], None] @ digit_frames(model, f, trial)[f"{f}_distal"]
-                heads = w[..., :3, 3]
-                pts[part] = axis_points(heads, heads + lengths[i] * w[..., :3, 0], AXIS_T)
-        # Only the sign of the gap steers the bisection: the least sdf need be exact only at
-        # or above the radius.
-        floor = radius[rows, None]
-        return measure.least_sdf(pts, floor) - floor
-
-    def bisect(measure, lo, hi, steps, rows):
-        done, value = _bisect(gap, measure, lo[rows], hi[rows], steps, rows)
-        q[cand[done], col[done]] = value
-        near = np.zeros(len(col), bool)
-        near[done] = True
-        return near
-
-    def around(half_width):
-        now = q[cand, col]
-        return np.clip(now - half_width, lo_lim, hi_lim), np.clip(now + half_width, lo_lim, hi_lim)
-
-    every = np.arange(len(col))
-    bisect(surface, *around(span), steps, every)
-    if exact is not None:
-        # The search surface is close, not exact: finish on the exact one in a narrow bracket.
-        near = bisect(exact, *around(math.radians(2.5)), 7, every)
-        # Beyond a convex edge (a gear's teeth, the ridges of a soup of hulls) the search
-        # surface lies up to a few millimetres inside the exact one, so the exact touch may be
-        # outside that bracket: those fingers are bisected on the exact surface over the span
-        # (unless it is the search surface itself, which the first bisection already covered).
-        # Only those: the others are settled (an exact query costs per point).
-        if exact is not surface and not near.all():
-            bisect(exact, *around(span), steps, np.flatnonzero(~near))
-
-
-def _bisect(gap, measure, lo, hi, steps, rows):
-    """Bisect gap(mcp, measure, rows) (R, P) to its sign change in [lo, hi] (R,): the rows
-    bracketed (gap >= 0 at lo, <= 0 at hi) and their final midpoints.
-
-    The midpoints that the next few bisection steps can visit (a binary tree of brackets,
-    computed as the steps would) are measured together, then the steps are replayed on them:
-    a few queries instead of one per step, as many as the surface's per-query cost favours.
-    """
-    per_query = EXACT_STEPS_PER_QUERY if getattr(measure, "kind", None) == "MESH" else PROXY_STEPS_PER_QUERY
-    at = np.arange(len(rows))
-    bracketed = None
-    while steps > 0:
-        k = min(per_query, steps)
-        node_lo, node_hi = [lo], [hi]
-        for i in range(2 ** k - 1):
-            mid = (node_lo[i] + node_hi[i]) / 2
-            node_lo += [node_lo[i], mid]
-            node_hi += [mid, node_hi[i]]
-        mids = np.stack([(a + b) / 2 for a, b in zip(node_lo[:2 ** k - 1], node_hi[:2 ** k - 1])], axis=1)
-        if bracketed is None:
-            g = gap(np.column_stack([lo, hi, mids]), measure, rows)
-            bracketed = (g[:, 0] >= 0) & (g[:, 1] <= 0)
-            g = g[:, 2:]
+def settle_contacts(model, surface, grasp, q, wrist, measure, final=False):
+    """Bring every contact skin onto the surface `measure`: the axis point nearest the surface
+    is put exactly one radius above its closest surface point, at the same fraction along the
+    segment; repeated, this converges on curved surfaces too. The `final` pass (on the exact
+    surface) also finishes the fingers' settling there."""
+    inv = rigid_inverse(wrist)
+    digits = GRASPS[grasp]
+    measured = {}  # the finger's contact, measured for the thumb and unchanged by it
+    for digit in digits:
+        if digit != "thumb" and len(digits) > 2:
+            continue  # settled together below
+        if digit in measured:
+            nearest, s, r, contact, normal = measured.pop(digit)
         else:
-            g = gap(mids, measure, rows)
-        node = np.zeros(len(rows), int)
-        for _ in range(k):
-            up = g[at, node] >= 0
-            lo = np.where(up, mids[at, node], lo)
-            hi = np.where(up, hi, mids[at, node])
-            node = 2 * node + np.where(up, 2, 1)
-        steps -= k
-    return rows[bracketed], ((lo + hi) / 2)[bracketed]
+            nearest, s, r = nearest_on_contact_segment(model, grasp, q, wrist, measure, digit)
+            contact, normal = measure.closest(nearest)
+        if digit == "thumb" and len(digits) == 2:
+            # Oppose the finger where it actually touches: the thumb goes to where the
+            # finger contact's inward normal leaves the object.
+            f_near, f_s, f_r = nearest_on_contact_segment(model, grasp, q, wrist, measure, digits[1])
+            measured[digits[1]] = (f_near, f_s, f_r) + measure.closest(f_near)
+            # Across from where validation will measure the finger's contact (the middle
+            # of a line contact), each digit settling by its nearest point (no deeper one).
+            f_contact, f_normal = measure.closest(measured_contact(model, grasp, q, wrist, measure, digits[1]))
+            across = measure.exit_point(f_contact, -f_normal)
+            ok = np.isfinite(across).all(axis=1)
+            contact = np.where(ok[:, None], across, contact)
+            normal = np.where(ok[:, None], measure.closest(np.where(ok[:, None], across, contact))[1], normal)
+        target = contact + r * normal
+        if digit == "thumb":
+            solve_thumb(model, q, inv, target, normal, s, surface=measure, wrist=wrist)
+        else:
+            solve_finger(model, grasp, digit, q, inv, target, normal, s, surface=measure, wrist=wrist)
+    if len(digits) > 2:
+        # Several fingers share the far side: each settles by its own flexion, from where it
+        # is (no contact target to measure). A finger's settling moves only its own MCP and
+        # reads only its own segments, so they settle together, in shared queries.
+        settle_fingers(model, surface, q, wrist, digits[1:], exact=measure if final else None)

@@ -6,7 +6,8 @@ from handshape_addon.solver import DOF_INDEX, load_model
 from handshape_addon.solver.precision.closing import close_finger
 from handshape_addon.solver.precision.contacts import contact_segment
 from handshape_addon.solver.precision.pairs import opposition_pairs
-from handshape_addon.solver.precision.refine import refine, settle_finger
+from handshape_addon.solver.precision.refine import refine
+from handshape_addon.solver.precision.settle import settle_finger
 from handshape_addon.solver.precision.screen import screen
 from handshape_addon.solver.precision.validate import segment_gaps
 from handshape_addon.solver.kinematics import digit_world_segments, segment_radius
