@@ -13,7 +13,7 @@ channels of the bones the animator turns (Rigify's FK controls), in their own ro
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import bpy
 import numpy as np
@@ -23,6 +23,7 @@ from .blender import keys, results, transaction
 from .blender import target as targets
 from .blender.bvh import BVHOverlapQuery
 from .blender.character import posed_world, rest_bones, rest_world, rotation_channel, skin_samples, turn_bones
+from .character_wrist import check_movable, follow_wrist, reach_order, stretch_note
 from .errors import HandshapeError, kind_phrase, linked_message, object_mode_message
 from .solver import SIDES, animation, precision, progress
 from .solver import wrap as wrap_solver
@@ -37,6 +38,7 @@ from .solver.precision_keep import plan_kept_steps
 from .solver.wrap_keep import wrap_kept_steps
 
 LABELS = {c.key: c.label for c in CONVENTIONS}
+MOVE_CHOICE = 2  # a moved wrist's candidates planned, per one kept
 
 
 def _armature(context, armature_name, what):
@@ -225,7 +227,7 @@ def _posed_rig(hand, target, context, what):
 
 
 def _kept_wrist(hand, wrist, what):
-    """Refuse a wrist a character's hand cannot take; KEEP (or the default) it can."""
+    """Refuse a wrist a character's hand cannot take in `what` (the wrap keeps it)."""
     if wrist == "MOVE":
         raise HandshapeError(f"'{hand.name}' is a character's hand: its {what} keeps the wrist where the animator "
                              f"put it (wrist KEEP); moving a character's wrist is not supported yet")
@@ -233,35 +235,50 @@ def _kept_wrist(hand, wrist, what):
 
 def _character_plan(hand, target, options, wrist, context):
     """A solve returning (CharacterRig, PlanResult): the precision plan of a character's hand in
-    world space, only its digits moving from where they are."""
-    _kept_wrist(hand, wrist, "Calculate")
+    world space: KEEP (the default) moves only its digits from where they are, MOVE places the
+    hand too (through its IK hand control, see character_wrist.py)."""
     if options.ranking == "HOLD":
         raise HandshapeError(f"'{hand.name}' is a character's hand: the Hold ranking simulates Handshape hands only "
                              "for now: rank by Epsilon or Centroid")
     rig, start, current = _posed_rig(hand, target, context, "Calculate")
+    if wrist == "MOVE":
+        check_movable(hand, rig.found, "Calculate")
     yield 0.0, "reading the target"
     try:
         surface = yield from progress.scaled(targets.surface_steps(
             hand, target, check_size=lambda extents: precision.check_size(rig.model, options.grasp, extents),
             space=np.eye(4)), 0.0, 0.3)
-        result = yield from progress.scaled(plan_kept_steps(rig.model, surface, options, start, current), 0.3, 1.0)
+        if wrist == "MOVE":
+            # More candidates than kept: the arm may not reach the best ones (reach_order).
+            solve = precision.plan_steps(rig.model, surface, replace(options, keep=MOVE_CHOICE * options.keep))
+        else:
+            solve = plan_kept_steps(rig.model, surface, options, start, current)
+        result = yield from progress.scaled(solve, 0.3, 0.95 if wrist == "MOVE" else 1.0)
     except PlanningError as exc:
         raise HandshapeError(f"Cannot grasp '{target.name}' with '{hand.name}': {exc}") from None
+    if wrist == "MOVE":
+        yield 0.95, "reaching with the arm"
+        with transaction.hand_write(hand, "Calculate", context):  # the trials move the IK control and put it back
+            result.candidates = reach_order(hand, rig, result.candidates, context)[:options.keep]
     return rig, result
 
 
 def plan_steps(hand, target, options, wrist, context):
-    """api.plan_steps for a character's hand (wrist KEEP); poses and points are in world space."""
+    """api.plan_steps for a character's hand; poses and points are in world space."""
     _, result = yield from _character_plan(hand, target, options, wrist, context)
     return result
 
 
-def _pose_candidate(hand, rig, angles, context):
-    """Pose the digits' controls at solver `angles` from where the hand is now, keyed at the
-    current frame as the wrap keys them (their rotation channels only): without a key the
-    pose would not survive the next frame change of an animated character."""
+def _pose_candidate(hand, rig, angles, wrist, context):
+    """Pose the character as a candidate (solver `angles`, the hand frame at `wrist`, 4x4 world),
+    keyed at the current frame as the wrap keys it: the rotation channels of the digits' controls,
+    and the IK hand control where the candidate's wrist is not where the hand is and the rig has
+    one (character_wrist.py). Without a key the pose would not survive the next frame change of an
+    animated character. Returns the arm's stretch (0 when the wrist stays)."""
     frame = context.scene.frame_current
+    stretch = follow_wrist(hand, rig, wrist, context)
     key_schedule(hand, rig, [animation.Key(frame, np.asarray(angles, float), rig.wrist(hand))], frame, frame)
+    return stretch
 
 
 def calculate_steps(hand, target, options, wrist, context):
@@ -273,7 +290,8 @@ def calculate_steps(hand, target, options, wrist, context):
     with transaction.hand_write(hand, "Calculate", context):
         results.store_plan(hand, target, result, to_world=Matrix.Identity(4),
                            bone_name=lambda segment: rig.found.measured[segment])
-        _pose_candidate(hand, rig, result.best.angles, context)
+        note = stretch_note(_pose_candidate(hand, rig, result.best.angles, result.best.wrist, context))
+    result.notes += [note] if note else []
     return result
 
 
@@ -282,7 +300,7 @@ def show_candidate(hand, candidate, context):
     rig = character_rig(hand, context, "Show Candidate")
     context.view_layer.update()
     with transaction.hand_write(hand, "Show Candidate", context):
-        _pose_candidate(hand, rig, candidate.angles, context)
+        _pose_candidate(hand, rig, candidate.angles, np.array(candidate.wrist).reshape(4, 4), context)
 
 
 def character_message(hand):

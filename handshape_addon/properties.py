@@ -39,7 +39,8 @@ APPROACH_ITEMS = (
 )
 WRIST_ITEMS = (
     ("DEFAULT", "Default", "Move a Handshape hand's wrist; keep a character's where the animator put it"),
-    ("MOVE", "Move", "Place the hand: Calculate chooses the wrist, the Wrap's palm approaches until it touches"),
+    ("MOVE", "Move", "Place the hand: Calculate chooses the wrist (a character's through its IK hand control), "
+                     "the Wrap's palm approaches until it touches"),
     ("KEEP", "Keep", "Keep the hand where it is: only the digits move onto the object"),
 )
 SHAPE_ITEMS = (("BOX", "Box", "A box"), ("CYLINDER", "Cylinder", "A cylinder along its local Z"),

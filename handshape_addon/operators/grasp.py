@@ -119,7 +119,8 @@ class HANDSHAPE_OT_calculate(SteppedOperator, bpy.types.Operator):
         return super().finish(context, f"{name.capitalize()} grasp of '{s.target.name}' in "
                                        f"{result.seconds * 1000:.0f} ms: epsilon {m['epsilon']:.3f}, "
                                        f"u {m['u'] * 1000:.1f} mm, {sum(c.valid for c in result.candidates)} valid "
-                                       f"of {len(result.candidates)} kept{keyed}")
+                                       f"of {len(result.candidates)} kept{keyed}"
+                                       + "".join(f"; {note}" for note in result.notes))
 
 
 class HANDSHAPE_OT_show_candidate(ApiOperator, bpy.types.Operator):

@@ -31,7 +31,7 @@ FK = ("thumb.01", "thumb.02", "thumb.03", "f_index.01", "f_index.02", "f_index.0
       "f_middle.03", "f_ring.01", "f_ring.02", "f_ring.03", "f_pinky.01", "f_pinky.02", "f_pinky.03")
 
 
-def cylinder_between_thumb_and_index(rig, side, away=0.0):
+def cylinder_between_thumb_and_index(rig, side, away=0.0, radius=RADIUS):
     """A cylinder centred between the thumb and index tips of the relaxed preshape from where the
     hand is, its axis square to the line between them and to the palm normal; `away` moves it
     that far along the palm normal, out of reach."""
@@ -44,7 +44,7 @@ def cylinder_between_thumb_and_index(rig, side, away=0.0):
     axis = normalize(np.cross(line, wrist[:3, 1]))
     centre = (thumb + index) / 2 + away * wrist[:3, 1]
     turn = Matrix(np.column_stack([line, np.cross(axis, line), axis]).tolist()).to_euler()
-    target = api.add_object(shape="CYLINDER", dimensions=(2 * RADIUS, 2 * RADIUS, HEIGHT), location=tuple(centre),
+    target = api.add_object(shape="CYLINDER", dimensions=(2 * radius, 2 * radius, HEIGHT), location=tuple(centre),
                             rotation=tuple(turn), name=f"Cylinder {side}")
     return crig, target, centre, axis
 
@@ -61,7 +61,7 @@ def hand_matrix(rig, side):
     return np.array(rig.matrix_world) @ np.array(rig.pose.bones[f"DEF-hand.{side[0]}"].matrix)
 
 
-def assert_on_the_cylinder(rig, crig, cand, centre, axis):
+def assert_on_the_cylinder(rig, crig, cand, centre, axis, radius=RADIUS):
     """The DEF bones where the solver's capsules are, the contact bones' skins within 1 mm of the
     cylinder, and none of them in it."""
     heads, tails, radii = placed_capsules(crig.model, np.array(cand.angles), crig.wrist(rig))
@@ -75,10 +75,11 @@ def assert_on_the_cylinder(rig, crig, cand, centre, axis):
         segment = names[contact.segment]  # stored by the character's bone name (DEF-...)
         i = SEGMENTS.index(segment)
         head, tail = bones[segment]
-        assert abs(cylinder_gap(head, tail, radii[i], centre, axis)) <= 1e-3, (segment, contact.gap)
+        assert abs(cylinder_gap(head, tail, radii[i], centre, axis, cylinder_radius=radius)) <= 1e-3, \
+            (segment, contact.gap)
         # The stored point is on the cylinder's side, in world space.
         p = np.array(contact.point) - centre
-        assert np.linalg.norm(p - (p @ axis) * axis) == pytest.approx(RADIUS, abs=2e-4)
+        assert np.linalg.norm(p - (p @ axis) * axis) == pytest.approx(radius, abs=2e-4)
 
 
 @pytest.mark.parametrize("grasp, side", [("PINCH", "RIGHT"), ("TRIPOD", "RIGHT"), ("PINCH", "LEFT")])
@@ -142,7 +143,7 @@ def test_rigify_calculate_out_of_reach_changes_nothing_and_says_how_far(rig, tmp
     assert bpy.ops.handshape.calculate(grasp="PINCH") == {"CANCELLED"}
     assert not state_diff(before, full_state())
     with pytest.raises(HandshapeError, match="moving a character's wrist is not supported yet"):
-        api.calculate(rig, target, wrist="MOVE")
+        api.wrap(rig, target, wrist="MOVE")
     with pytest.raises(HandshapeError, match="Unknown wrist 'SIDEWAYS': use MOVE or KEEP"):
         api.calculate(rig, target, wrist="SIDEWAYS")
     with pytest.raises(HandshapeError, match="Animate and Test Grip work on Handshape hands only"):

@@ -49,14 +49,14 @@ def cylinder_in_palm(rig, side, clearance=0.004):
     return crig, target, centre, wrist[:3, 2]
 
 
-def cylinder_gap(head, tail, radius, centre, axis, samples=400):
+def cylinder_gap(head, tail, radius, centre, axis, samples=400, cylinder_radius=RADIUS):
     """The skin gap of a capsule to the side of a cylinder (its axis through `centre`)."""
     points = head + np.linspace(0, 1, samples)[:, None] * (tail - head)
     along = (points - centre) @ axis
     radial = np.linalg.norm(points - centre - np.outer(along, axis), axis=1)
     inside_length = np.abs(along) <= HEIGHT / 2
     assert inside_length.all()  # every bone wraps the side, not an end
-    return float((radial - RADIUS).min() - radius)
+    return float((radial - cylinder_radius).min() - radius)
 
 
 def def_capsules(rig, crig):

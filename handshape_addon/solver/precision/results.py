@@ -44,6 +44,7 @@ class PlanResult:
     reason: str | None          # why nothing is valid, or None
     seconds: float
     evaluated: int = 0
+    notes: list = field(default_factory=list)  # what the user should know of a valid grasp (a stretched arm)
 
     @property
     def best(self):

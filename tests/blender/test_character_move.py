@@ -1,0 +1,125 @@
+"""Calculate with the wrist MOVE on a character's own hand (SPEC 12): the planner places the hand,
+the rig's IK hand control takes it there (Rigify hand_ik), keyed with the FK finger controls; the
+FK arm is left as it is. Checked on the character: its DEF bones against the solver's capsules and
+the cylinder.
+"""
+import bpy
+import numpy as np
+import pytest
+from mathutils import Vector
+
+from blender_helpers import full_state, state_diff
+from handshape_addon import api, characters
+from handshape_addon.errors import HandshapeError
+
+import test_character_wrap
+from test_character_calculate import FK, assert_on_the_cylinder, cylinder_between_thumb_and_index, hand_matrix
+from test_character_wrap import keyed, pose_channels
+
+rig = test_character_wrap.rig  # the fixture: a Rigify generated rig
+
+ARM_FK = ("upper_arm_fk", "forearm_fk", "hand_fk")
+# The Rigify hand's planner library starts at 5.2 cm for a pinch (its thumb's rest is turned
+# into the palm): a cylinder it can take with a moved wrist.
+WIDE = 0.035
+
+
+def bend_arm(rig, side, by=0.15):
+    """Bring the IK hand `by` metres toward the shoulder, as an animator would, out of the
+    generated rig's straight T-pose arm (where any farther wrist stretches the arm)."""
+    s = side[0]
+    bpy.context.view_layer.update()
+    shoulder, hand = (np.array(rig.matrix_world @ rig.pose.bones[f"DEF-{b}.{s}"].head) for b in ("upper_arm", "hand"))
+    control = rig.pose.bones[f"hand_ik.{s}"]
+    world = rig.matrix_world @ control.matrix
+    world.translation = world.translation + Vector(by * (shoulder - hand) / np.linalg.norm(shoulder - hand))
+    control.matrix = rig.matrix_world.inverted() @ world
+    bpy.context.view_layer.update()
+
+
+def arm_stretch(rig, side):
+    """How much longer than at rest the arm's deforming bones are, the most of them."""
+    bones = [rig.pose.bones[f"DEF-{b}.{side[0]}"] for b in ("upper_arm", "forearm")]
+    return max((b.tail - b.head).length / b.bone.length for b in bones) - 1
+
+
+@pytest.mark.parametrize("grasp, side", [("PINCH", "RIGHT"), ("TRIPOD", "LEFT")])
+def test_rigify_calculate_moves_the_hand_by_its_ik_control(rig, grasp, side):
+    bend_arm(rig, side)
+    # Out of reach of the digits from where the hand is: only a moved wrist grasps it.
+    crig, target, centre, axis = cylinder_between_thumb_and_index(rig, side, away=0.12, radius=WIDE)
+    s = side[0]
+    control = f"hand_ik.{s}"
+    assert crig.found.ik_control == control
+    assert not api.calculate(rig, target, grasp=grasp).valid  # wrist KEEP, the default
+    poses, keys_before = pose_channels(rig), keyed(rig)
+    bpy.context.scene.frame_set(4)
+    result = api.calculate(rig, target, grasp=grasp, wrist="MOVE")
+    assert result.valid, result.reason
+    # The hand frame is the best candidate's wrist, and the character's bones grasp the cylinder.
+    np.testing.assert_allclose(crig.wrist(rig), result.best.wrist, atol=1e-4)
+    assert_on_the_cylinder(rig, crig, rig.handshape.candidates[0], centre, axis, WIDE)
+    # A bent arm reaches it without stretching (nor is said to).
+    assert result.notes == [] and arm_stretch(rig, side) <= 0.01
+
+    # What changed: the IK hand control (placed) and the FK finger controls (turned), keyed at
+    # the current frame; the FK arm and every other bone are as they were.
+    after = pose_channels(rig)
+    changed = {name for name in after if after[name] != poses[name]}
+    fingers = {f"{b}.{s}" for b in FK}
+    assert control in changed and changed <= fingers | {control}, changed - fingers - {control}
+    assert not {f"{b}.{s}" for b in ARM_FK} & changed
+    new = {path for path, points in keyed(rig).items() if points != keys_before.get(path)}
+    assert {path.split('"')[1] for path, _ in new} <= fingers | {control}
+    assert (f'pose.bones["{control}"].location', 0) in new
+    assert all(4.0 in [f for f, _ in keyed(rig)[path]] for path in new)
+
+    # Show Candidate puts the hand at another candidate's wrist, and back.
+    assert bpy.ops.handshape.show_candidate(index=1) == {"FINISHED"}
+    np.testing.assert_allclose(crig.wrist(rig), np.array(rig.handshape.candidates[1].wrist).reshape(4, 4), atol=1e-4)
+    assert bpy.ops.handshape.show_candidate(index=0) == {"FINISHED"}
+    np.testing.assert_allclose(crig.wrist(rig), result.best.wrist, atol=1e-4)
+    bpy.context.scene.frame_set(1)
+    bpy.context.scene.frame_set(4)  # the keys hold the grasp at its frame
+    assert_on_the_cylinder(rig, crig, rig.handshape.candidates[0], centre, axis, WIDE)
+
+
+def test_a_wrist_beyond_the_arm_says_the_arm_stretches(rig):
+    # The generated rig's arm is straight: a cylinder past the fingertips along it takes a longer arm.
+    api.use_character(rig.name, "RIGHT")
+    crig = characters.character_rig(rig)
+    shoulder, hand = (np.array(rig.matrix_world @ rig.pose.bones[b].head) for b in ("DEF-upper_arm.R", "DEF-hand.R"))
+    out = (hand - shoulder) / np.linalg.norm(hand - shoulder)
+    target = api.add_object(shape="CYLINDER", dimensions=(0.06, 0.06, 0.16),
+                            location=tuple(hand + (crig.model.hand_length + 0.1) * out))
+    result = api.calculate(rig, target, grasp="PINCH", wrist="MOVE")
+    assert result.valid, result.reason
+    assert len(result.notes) == 1 and "the arm stretches" in result.notes[0], result.notes
+    stretch = float(result.notes[0].split("stretches ")[1].split("%")[0]) / 100
+    assert arm_stretch(rig, "RIGHT") == pytest.approx(stretch, abs=0.01)
+    assert bpy.ops.handshape.calculate(grasp="PINCH", wrist="MOVE") == {"FINISHED"}
+
+
+def test_an_arm_in_fk_refuses_the_move_and_changes_nothing(rig):
+    crig, target, _, _ = cylinder_between_thumb_and_index(rig, "RIGHT", away=0.12, radius=WIDE)
+    rig.pose.bones["upper_arm_parent.R"]["IK_FK"] = 1.0  # the arm follows its FK chain, not hand_ik
+    rig.update_tag()  # an ID property set from Python tags nothing: its drivers would wait for the next change
+    bpy.context.view_layer.update()
+    before_hand, before = hand_matrix(rig, "RIGHT"), full_state()
+    with pytest.raises(HandshapeError, match="the hand does not follow its IK hand control 'hand_ik.R'"):
+        api.calculate(rig, target, grasp="PINCH", wrist="MOVE")
+    assert not state_diff(before, full_state())
+    np.testing.assert_allclose(hand_matrix(rig, "RIGHT"), before_hand, atol=1e-6)
+
+
+def test_a_rig_without_an_ik_hand_control_keeps_its_wrist(rig):
+    # The metarig has no IK controls: MOVE is refused with what it can do instead.
+    meta = bpy.data.objects["metarig"]
+    bpy.context.view_layer.objects.active = meta
+    api.use_character(meta.name, "RIGHT")
+    target = api.add_object(shape="CYLINDER", dimensions=(0.04, 0.04, 0.16), location=(0.0, 0.0, 3.0))
+    before = full_state()
+    with pytest.raises(HandshapeError, match="has no IK hand control to move its wrist with"):
+        api.calculate(meta, target, grasp="PINCH", wrist="MOVE")
+    assert not state_diff(before, full_state())
+    assert characters.is_character(meta)
