@@ -102,20 +102,39 @@ def segment_clear(model, surface, a: Key, b: Key, margin=0.0):
     return penetration(model, surface, angles, wrists).max() <= max(0.0, PATH_CLEARANCE - margin) + 1e-12
 
 
+PEAK = 2 / 3   # the digits are widest open this far through a reach or a closing (Jeannerod)
+
+
+def _at(frame_start, frame_end):
+    """The frame a fraction of the way through the range."""
+    return lambda fraction: frame_start + int(round(fraction * (frame_end - frame_start)))
+
+
+def _deepest(model, surface, keys, frame_start, frame_end, what):
+    """The deepest penetration (metres) at every frame between the keys, which must fall on
+    distinct frames in order for the keys to mean anything."""
+    frames = [k.frame for k in keys]
+    if len(set(frames)) != len(frames):
+        raise ValueError(f"frame range {frame_start}-{frame_end} is too short for the {len(keys)} keys of {what}")
+    worst = 0.0
+    for a, b in zip(keys, keys[1:]):
+        ang, wr = interpolate(a, b, np.linspace(0, 1, max(2, b.frame - a.frame + 1)))
+        worst = max(worst, float(penetration(model, surface, ang, wr).max()))
+    return worst
+
+
 def reach_keys(model, surface, angles, open_angles, wrist, approach, standoff, frame_start, frame_end,
                start_wrist=None):
     """Keys of the reach and the closing, and the deepest penetration along them (metres)."""
     start_wrist = np.eye(4) if start_wrist is None else start_wrist
-    n = len(angles)
-    span = frame_end - frame_start
-    frame = lambda fraction: frame_start + int(round(fraction * span))  # noqa: E731
+    frame = _at(frame_start, frame_end)
     back = -np.asarray(approach, float) * standoff
-    rest = Key(frame_start, np.zeros(n), start_wrist)
+    rest = Key(frame_start, np.zeros(len(angles)), start_wrist)
     keys_tail = [
         # At the stand-off the hand already has the grasp's shape; it then opens to the
         # peak aperture and closes again onto the object (reach-to-grasp, Jeannerod).
         Key(frame(0.5), angles, _translated(wrist, back)),
-        Key(frame(2 / 3), open_angles, _translated(wrist, 0.5 * back)),
+        Key(frame(PEAK), open_angles, _translated(wrist, 0.5 * back)),
         Key(frame(0.85), open_angles, wrist),
         Key(frame_end, angles, wrist),
     ]
@@ -124,15 +143,18 @@ def reach_keys(model, surface, angles, open_angles, wrist, approach, standoff, f
         via = _via(model, surface, rest, keys_tail[0], frame(0.25))
         if via is not None:
             keys = [rest, via] + keys_tail
-    # Frames must be distinct and increasing for the keys to mean anything.
-    frames = [k.frame for k in keys]
-    if len(set(frames)) != len(frames):
-        raise ValueError(f"frame range {frame_start}-{frame_end} is too short for the {len(keys)} keys of a reach")
-    worst = 0.0
-    for a, b in zip(keys, keys[1:]):
-        ang, wr = interpolate(a, b, np.linspace(0, 1, max(2, b.frame - a.frame + 1)))
-        worst = max(worst, float(penetration(model, surface, ang, wr).max()))
-    return keys, worst
+    return keys, _deepest(model, surface, keys, frame_start, frame_end, "a reach")
+
+
+def closing_keys(model, surface, start_angles, angles, open_angles, wrist, frame_start, frame_end):
+    """Keys of the digits alone closing onto a grasp with the hand frame kept at `wrist` (a
+    character's Animate, wrist KEEP: the hand's travel is the animator's), and the deepest
+    penetration along them (metres): from `start_angles` the digits open to the grasp's peak
+    aperture two thirds of the way, as in the reach, then close onto the contacts."""
+    frame = _at(frame_start, frame_end)
+    keys = [Key(frame_start, np.asarray(start_angles, float), wrist), Key(frame(PEAK), open_angles, wrist),
+            Key(frame_end, angles, wrist)]
+    return keys, _deepest(model, surface, keys, frame_start, frame_end, "a closing")
 
 
 def _via(model, surface, rest, standoff_key, frame):
