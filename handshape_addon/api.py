@@ -13,7 +13,6 @@ the result through `blender/`; a refusal is a HandshapeError.
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 
 import bpy
 import numpy as np
@@ -187,17 +186,12 @@ def plan_steps(hand, target, grasp="PINCH", friction=0.5, ranking="EPSILON", kee
         surface = yield from progress.scaled(targets.surface_steps(
             hand, target, check_size=lambda extents: precision.check_size(model, options.grasp, extents)),
             0.0, 0.3)  # reading a big mesh can take longer than planning on it
-        hold = options.ranking == "HOLD"  # the solver ranks by epsilon, the physics check after it
-        o = replace(options, ranking="EPSILON") if hold else options
-        solve = precision.plan_steps(model, surface, o) if wrist != "KEEP" else plan_kept_steps(
-            model, surface, o, np.array(pose.wrist(hand)), np.radians([pose.angles(hand)[d] for d in DOF_NAMES]))
-        result = yield from progress.scaled(solve, 0.3, 0.9 if hold else 1.0)
+        solve = (lambda o: precision.plan_steps(model, surface, o)) if wrist != "KEEP" else (
+            lambda o: plan_kept_steps(model, surface, o, np.array(pose.wrist(hand)),
+                                      np.radians([pose.angles(hand)[d] for d in DOF_NAMES])))
+        return (yield from progress.scaled(grip.ranked_steps(hand, target, model, options, solve), 0.3, 1.0))
     except PlanningError as exc:
         raise HandshapeError(f"Cannot grasp '{target.name}': {exc}") from None
-    if hold:
-        yield 0.9, "testing the grips"
-        grip.rank_by_hold(hand, target, model, result, options.friction, grip.HOLD_SIMULATED)
-    return result
 
 
 def apply_candidate(hand, index=None):
@@ -265,16 +259,20 @@ def _animated_candidate(hand):
 
 def animate(hand, frame_start=1, frame_end=40, context=None):
     """Key the reach to the active candidate over the frame range (SPEC 5); returns the deepest
-    penetration along the planned path in metres.
+    penetration along the planned path in metres. A character's hand (wrist KEEP) gets the
+    closing of its digits alone, on its own finger controls (characters.animate).
 
     Only the hand's joint and root channels get keys; keys already there outside the range,
     and on every other channel and object, stay. A write that fails half-way changes nothing.
     """
     context = _context(context)
-    check_hand(hand)
+    if not characters.is_character(hand):  # a character's armature is checked where it is used
+        check_hand(hand)
     if not (isinstance(frame_start, int) and isinstance(frame_end, int)) or frame_end <= frame_start:
         raise HandshapeError(f"Frame range {frame_start}-{frame_end}: the end must come after the start")
     cand, target = _animated_candidate(hand)
+    if characters.is_character(hand):
+        return characters.animate(hand, cand, target, frame_start, frame_end, context)
     _check_grasp_inputs(hand, target)
     bpy.context.view_layer.update()
     surface = targets.surface_for(hand, target)
@@ -370,9 +368,14 @@ def wrap_steps(hand, target, approach="PALM_NORMAL", direction=(0.0, 0.0, -1.0),
 
 
 def test_grip(hand, target, friction=None, key_motion=False, context=None) -> grip.hold.HoldResult:
-    """The hand's current pose holding `target` in the rigid body world (SPEC 11; grip.check_grip)."""
+    """The hand's current pose holding `target` in the rigid body world (SPEC 11; grip.check_grip);
+    a character's as the solver's capsules of its hand (characters.grip_pose)."""
+    context = _context(context)
+    if characters.is_character(hand):
+        return grip.check_grip(hand, target, friction, key_motion, context,
+                               characters.grip_pose(hand, target, context))
     _check_grasp_inputs(hand, target)
-    return grip.check_grip(hand, target, friction, key_motion, _context(context))
+    return grip.check_grip(hand, target, friction, key_motion, context)
 
 
 # -- previews ---------------------------------------------------------------------------------

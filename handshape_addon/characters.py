@@ -4,21 +4,25 @@
     hand.report   # "Rigify generated rig, right hand: 5 digits, 15 phalanges, 4 metacarpals, ..."
     hs.wrap(rig, target)   # the digits close from where the animator put the hand (wrist KEEP)
     hs.calculate(rig, target, grasp="PINCH")   # the best pinch reachable from there, keyed
+    hs.animate(rig, 1, 40)                     # the digits close onto it over frames 1-40
+    hs.test_grip(rig, target)                  # does it hold? (the capsules of its hand model)
 
 Only a recognised hand changes the scene: the armature is marked as a character hand of
 that side and becomes `Scene.handshape.hand`; every refusal leaves everything as it was.
 A wrap or a precision plan (solver.precision_keep) runs in world space with the solver's
 kinematics on the character's joints (`solver.character_hand`) and keys only the rotation
-channels of the bones the animator turns (Rigify's FK controls), in their own rotation modes.
+channels of the bones the animator turns (Rigify's FK controls), in their own rotation modes;
+Animate keys the digits' closing (solver.animation.closing_keys) on the same channels.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import bpy
 import numpy as np
 from mathutils import Matrix
 
+from . import grip
 from .blender import keys, results, transaction
 from .blender import target as targets
 from .blender.bvh import BVHOverlapQuery
@@ -136,8 +140,10 @@ class CharacterRig:
                            posed_world(armature, self.found.hand))
 
     def current_angles(self, armature, wrist):
-        """The solver angles nearest the digits' pose now (the deforming bones read)."""
-        bones = {s: self.found.measured[s] for level in LEVELS for s in level}
+        """The solver angles nearest the digits' pose now, read on the controls `key_schedule`
+        turns: the exact inverse of their keys (a deforming bone may twist on its own, as
+        Rigify's stretched DEF bones do, and say less about the pose than its control)."""
+        bones = {s: self.found.controls[s] for level in LEVELS for s in level}
         rest = {s: rest_world(armature, b) for s, b in bones.items()}
         return current_angles(self.model, self.measurement, wrist, rest,
                               {s: posed_world(armature, b) for s, b in bones.items()})
@@ -212,14 +218,21 @@ def wrap_steps(hand, target, wrist, step_degrees, frame_start, frame_end, contex
     return result
 
 
-def _posed_rig(hand, target, context, what):
-    """(rig, wrist, digit angles) of a character's hand as the animator posed it, for `what`
-    (an operation's name) on `target`; refuses a target or an armature it cannot take."""
+def _checked_rig(hand, target, context, what):
+    """The CharacterRig of a character's hand for `what` (an operation's name) on `target`;
+    refuses a target or an armature it cannot take."""
     targets.check_target(target)
     if not targets.hand_scale_ok(hand)[0]:
         raise HandshapeError(f"Armature '{hand.name}' is scaled non-uniformly: give it the same scale on X, Y and Z")
     rig = character_rig(hand, context, what)
     context.view_layer.update()
+    return rig
+
+
+def _posed_rig(hand, target, context, what):
+    """(rig, wrist, digit angles) of a character's hand as the animator posed it, for `what` on
+    `target` (see _checked_rig)."""
+    rig = _checked_rig(hand, target, context, what)
     start = rig.wrist(hand)
     return rig, start, rig.current_angles(hand, start)
 
@@ -235,16 +248,15 @@ def _character_plan(hand, target, options, wrist, context):
     """A solve returning (CharacterRig, PlanResult): the precision plan of a character's hand in
     world space, only its digits moving from where they are."""
     _kept_wrist(hand, wrist, "Calculate")
-    if options.ranking == "HOLD":
-        raise HandshapeError(f"'{hand.name}' is a character's hand: the Hold ranking simulates Handshape hands only "
-                             "for now: rank by Epsilon or Centroid")
     rig, start, current = _posed_rig(hand, target, context, "Calculate")
     yield 0.0, "reading the target"
     try:
         surface = yield from progress.scaled(targets.surface_steps(
             hand, target, check_size=lambda extents: precision.check_size(rig.model, options.grasp, extents),
             space=np.eye(4)), 0.0, 0.3)
-        result = yield from progress.scaled(plan_kept_steps(rig.model, surface, options, start, current), 0.3, 1.0)
+        result = yield from progress.scaled(grip.ranked_steps(
+            hand, target, rig.model, options, lambda o: plan_kept_steps(rig.model, surface, o, start, current),
+            space=np.eye(4)), 0.3, 1.0)
     except PlanningError as exc:
         raise HandshapeError(f"Cannot grasp '{target.name}' with '{hand.name}': {exc}") from None
     return rig, result
@@ -285,9 +297,66 @@ def show_candidate(hand, candidate, context):
         _pose_candidate(hand, rig, candidate.angles, context)
 
 
+# A hand bone this far (metres; and in rotation-matrix entries) from where a grasp was planned no
+# longer holds it: float32 pose matrices of a rig metres from the origin stay well inside it.
+WRIST_MOVED = 1e-3
+# Digits within this of a grasp's angles (radians) are posed as it: nothing to close from.
+POSED_AS = 1e-4
+
+
+def _grasp_wrist_at(hand, rig, wrist, frame, context):
+    """Refuse a closing that would end away from its grasp: the hand frame at `frame` must be
+    the candidate's `wrist` (an animated arm can carry the hand elsewhere by then)."""
+    context.scene.frame_set(frame)
+    there = rig.wrist(hand)
+    off = float(np.linalg.norm(there[:3, 3] - wrist[:3, 3]))
+    if off > WRIST_MOVED or np.abs(there[:3, :3] - wrist[:3, :3]).max() > WRIST_MOVED:
+        turn = np.degrees(np.arccos(np.clip((np.trace(there[:3, :3].T @ wrist[:3, :3]) - 1) / 2, -1.0, 1.0)))
+        raise HandshapeError(f"At frame {frame} the hand of '{hand.name}' is {off * 100:.1f} cm and {turn:.0f} "
+                             "degrees from where its grasp was calculated: end the range at the frame you "
+                             f"calculated at, or Calculate again at frame {frame}")
+
+
+def animate(hand, cand, target, frame_start, frame_end, context):
+    """api.animate for a character's hand (wrist KEEP): key its digits closing onto the stored
+    candidate `cand` of `target` over the frame range, on the controls `key_schedule` keys;
+    the hand and arm stay the animator's. The closing starts from the digits' pose at
+    `frame_start` (as the solver's joints take it), or from the candidate's open preshape when
+    they are posed as the grasp there already (Calculate's own key, say). Returns the deepest
+    penetration (metres) of the digits along the way, the hand where the grasp was planned."""
+    rig = _checked_rig(hand, target, context, "Animate")
+    surface = targets.surface_for(hand, target, space=np.eye(4))
+    angles, open_angles, wrist, _, _ = results.reach_inputs(cand)
+    with transaction.hand_write(hand, "Animate", context):
+        _grasp_wrist_at(hand, rig, wrist, frame_end, context)
+        context.scene.frame_set(frame_start)
+        now = rig.wrist(hand)
+        start = rig.current_angles(hand, now)
+        if np.abs(start - angles).max() < POSED_AS:
+            start = open_angles
+        try:
+            schedule, worst = animation.closing_keys(rig.model, surface, start, angles, open_angles, wrist,
+                                                     frame_start, frame_end)
+        except ValueError as exc:
+            raise HandshapeError(str(exc)) from None
+        # The digits are keyed relative to the hand as it is at frame_start: the same closing
+        # wherever the animator's arm carries it.
+        key_schedule(hand, rig, [replace(k, wrist=now) for k in schedule], frame_start, frame_end)
+        context.scene.frame_set(frame_end)
+    return worst
+
+
+def grip_pose(hand, target, context):
+    """A character's hand as Test Grip simulates it (grip.Posed, world space): the solver's
+    capsules of its hand model, radii fitted to its skin, at the pose nearest its digits' now."""
+    rig, wrist, angles = _posed_rig(hand, target, context, "Test Grip")
+    return grip.Posed(grip.placed_segments(rig.model, angles, wrist), angles, wrist, np.eye(4))
+
+
 def character_message(hand):
-    """The refusal for what only Handshape hands do yet, asked of a character's hand."""
+    """The refusal for what only Handshape hands do, asked of a character's hand."""
     label = LABELS.get(hand.handshape.character, hand.handshape.character)
-    return (f"'{hand.name}' is a character's hand ({label}, {hand.handshape.side.lower()}): Animate and Test Grip "
-            "work on Handshape hands only for now (Calculate, Show Candidate and Wrap work on it, the wrist kept): "
-            "add one with Add Hand")
+    return (f"'{hand.name}' is a character's hand ({label}, {hand.handshape.side.lower()}): joint angles by DOF "
+            "name, the reset pose, the DIP coupling and the skin segments are Handshape hands' own; pose it "
+            "with its own controls, or with Calculate, Show Candidate, Animate, Wrap and Test Grip (the wrist "
+            "kept)")

@@ -2,13 +2,15 @@
 ranking call this; the simulation is blender/physics.py's, the protocol solver/hold.py's.
 
 The hand's skin capsules come from its current pose (or, for a planned candidate, from the
-solver's kinematics at the candidate's pose, without posing the rig). A capsule within
-hold.TOUCH of the object is a pad, pressed 1 mm along the line from its axis to the nearest
-surface point.
+solver's kinematics at the candidate's pose, without posing the rig); a character's are the
+solver's capsules of its hand model at the pose nearest its digits' (characters.grip_pose).
+A capsule within hold.TOUCH of the object is a pad, pressed 1 mm along the line from its
+axis to the nearest surface point.
 """
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, replace
 
 import bpy
 import numpy as np
@@ -17,7 +19,7 @@ from mathutils.bvhtree import BVHTree
 
 from .blender import physics, pose, results, target as targets, transaction
 from .errors import HandshapeError
-from .solver import hold, kinematics
+from .solver import DOF_NAMES, hold, kinematics, progress
 
 AXIS_SAMPLES = 9  # points along a capsule's axis where its distance to the object is measured
 
@@ -44,11 +46,21 @@ def _capsules(segments, bvh):
     return out
 
 
-def _mass_properties(hand, target):
-    """(centre of mass in world space, volume) of the target's solid."""
-    surface = targets.surface_for(hand, target)
-    centre = np.array(hand.matrix_world) @ np.append(surface.centre_of_mass, 1.0)
-    scale = targets.hand_scale_ok(hand)[1]
+def _to_world(hand, space):
+    """(4x4, its scale) from the space a hand plans in to world: its armature space, or the
+    inverse of `space` (4x4 from world, a similarity; a character's is the world itself)."""
+    if space is None:
+        return np.array(hand.matrix_world), targets.hand_scale_ok(hand)[1]
+    to_world = np.linalg.inv(np.asarray(space, float))
+    return to_world, abs(np.linalg.det(to_world[:3, :3])) ** (1 / 3)
+
+
+def _mass_properties(hand, target, space=None):
+    """(centre of mass in world space, volume) of the target's solid, measured where the hand
+    plans (see _to_world)."""
+    surface = targets.surface_for(hand, target, space=space)
+    to_world, scale = _to_world(hand, space)
+    centre = to_world @ np.append(surface.centre_of_mass, 1.0)
     return centre[:3], float(abs(surface.volume)) * scale ** 3
 
 
@@ -59,23 +71,49 @@ def _friction(friction):
     return mu
 
 
-def simulate_segments(hand, target, segments, friction, engine=physics.ENGINE, keep_frames=False):
-    """The physics check of skin segments [(head, tail, radius)] (world) holding `target`."""
+def simulate_segments(hand, target, segments, friction, engine=physics.ENGINE, keep_frames=False, space=None):
+    """The physics check of skin segments [(head, tail, radius)] (world) holding `target`; the
+    object's mass is measured in the hand's planning `space` (see _mass_properties)."""
     bpy.context.view_layer.update()  # world matrices of objects moved since the last update
     verts, tris = _world_mesh(target)
     bvh = BVHTree.FromPolygons([tuple(v) for v in verts], [tuple(t) for t in tris])
-    centre, volume = _mass_properties(hand, target)
+    centre, volume = _mass_properties(hand, target, space)
     capsules = _capsules(segments, bvh)  # none touching: the object falls, and the result says so
     return physics.simulate(capsules, verts, tris, centre, volume, friction, engine, keep_frames)
 
 
-def candidate_segments(hand, model, angles, wrist):
-    """A planned pose's skin segments in world space, from the solver's kinematics."""
+def placed_segments(model, angles, world, scale=1.0):
+    """The solver's skin segments at `angles` with the hand frame at `world` (4x4, scaled by
+    `scale`), in world space."""
     heads, tails, radii = kinematics.capsules(model, np.asarray(angles, float))
-    world = np.array(hand.matrix_world) @ np.asarray(wrist, float)
-    scale = targets.hand_scale_ok(hand)[1]
+    world = np.asarray(world, float)
     place = lambda p: world[:3, :3] @ p + world[:3, 3]  # noqa: E731
     return [(place(h), place(t), r * scale) for h, t, r in zip(heads, tails, radii)]
+
+
+def candidate_segments(hand, model, angles, wrist, space=None):
+    """A planned pose's skin segments in world space, from the solver's kinematics; the plan
+    made where the hand plans (see _to_world)."""
+    to_world, scale = _to_world(hand, space)
+    return placed_segments(model, angles, to_world @ np.asarray(wrist, float), scale)
+
+
+@dataclass(frozen=True)
+class Posed:
+    """A hand as Test Grip simulates it: its skin segments [(head, tail, radius)] in world space,
+    and its joint angles (radians) and wrist (4x4) in the space its candidates are stored in,
+    `space` (4x4 from world; None: the hand's armature space), to tell whether it is posed as one."""
+    segments: list
+    angles: np.ndarray
+    wrist: np.ndarray
+    space: np.ndarray | None = None
+
+
+def posed_now(hand) -> Posed:
+    """A Handshape hand's current pose as Test Grip simulates it."""
+    now = pose.angles(hand)
+    return Posed(list(pose.segments(hand).values()), np.radians([now[d] for d in DOF_NAMES]),
+                 np.array(pose.wrist(hand)))
 
 
 def _key_motion(target, motions, context):
@@ -102,16 +140,17 @@ def _key_motion(target, motions, context):
     return frame
 
 
-def check_grip(hand, target, friction, key_motion, context):
-    """api.test_grip once its inputs are checked: simulate the hand's current pose holding
-    `target` (`.holds`, `.directions`: (displacement m, rotation deg) along +x, -x, +y, -y, +z,
-    -z; friction None is the scene's), store the result (results.store_hold) with the active
-    candidate when the hand is posed as it, else with the wrap of `target`, and key the six
-    drops on `target` after the frame if asked."""
+def check_grip(hand, target, friction, key_motion, context, posed=None):
+    """api.test_grip once its inputs are checked: simulate the hand's current pose (`posed`, a
+    Handshape hand's own by default) holding `target` (`.holds`, `.directions`: (displacement m,
+    rotation deg) along +x, -x, +y, -y, +z, -z; friction None is the scene's), store the result
+    (results.store_hold) with the active candidate when the hand is posed as it, else with the
+    wrap of `target`, and key the six drops on `target` after the frame if asked."""
     mu = _friction(friction)
-    result, motions = simulate_segments(hand, target, pose.segments(hand).values(), mu, keep_frames=key_motion)
+    posed = posed_now(hand) if posed is None else posed
+    result, motions = simulate_segments(hand, target, posed.segments, mu, keep_frames=key_motion, space=posed.space)
     with transaction.hand_write(hand, "Test Grip", context):
-        results.store_hold(hand, target, result)
+        results.store_hold(hand, target, result, posed.angles, posed.wrist)
         if key_motion:
             _key_motion(target, motions, context)
     return result
@@ -120,13 +159,26 @@ def check_grip(hand, target, friction, key_motion, context):
 HOLD_SIMULATED = 3  # the HOLD ranking simulates this many of the best candidates by epsilon
 
 
-def rank_by_hold(hand, target, model, plan, friction, simulated):
+def ranked_steps(hand, target, model, options, solve, space=None):
+    """A plan's solve, `solve(options)`, ranked as `options` say: for the HOLD ranking the
+    solver ranks by epsilon and the physics check (rank_by_hold) after it; a solve of steps."""
+    hold = options.ranking == "HOLD"
+    result = yield from progress.scaled(solve(replace(options, ranking="EPSILON") if hold else options),
+                                        0.0, 0.85 if hold else 1.0)
+    if hold:
+        yield 0.85, "testing the grips"
+        rank_by_hold(hand, target, model, result, options.friction, HOLD_SIMULATED, space)
+    return result
+
+
+def rank_by_hold(hand, target, model, plan, friction, simulated, space=None):
     """HOLD ranking: the best `simulated` valid candidates (in epsilon order) simulated, then
-    valid first, most directions held, epsilon, u; the rest after them as they were."""
+    valid first, most directions held, epsilon, u; the rest after them as they were. The plan
+    is made where the hand plans (see _to_world)."""
     valid = [c for c in plan.candidates if c.valid][:simulated]
     for cand in valid:
-        segments = candidate_segments(hand, model, cand.angles, cand.wrist)
-        cand.metrics["hold"] = simulate_segments(hand, target, segments, friction)[0]
+        segments = candidate_segments(hand, model, cand.angles, cand.wrist, space)
+        cand.metrics["hold"] = simulate_segments(hand, target, segments, friction, space=space)[0]
     tested = sorted(valid, key=lambda c: (-c.metrics["hold"].held_count, -c.metrics["epsilon"], c.metrics["u"]))
     simulated_ids = {id(c) for c in tested}  # candidates hold arrays: == would compare them
     plan.candidates = tested + [c for c in plan.candidates if id(c) not in simulated_ids]

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 from mathutils import Vector
 
-from ..solver import DOF_NAMES, rig_layout
+from ..solver import rig_layout
 from . import pose
 
 # HandshapeCandidate property <- GraspCandidate.metrics key, stored as they are.
@@ -104,22 +104,20 @@ def _store_hold(item, result):
     item.turn = [float(d[1]) for d in result.directions]
 
 
-def _posed_as(hand, item, tolerance=1e-4):
-    """Whether the hand's evaluated pose is that of a stored candidate (radians, metres)."""
-    now = pose.angles(hand)
-    angles = np.radians([now[d] for d in DOF_NAMES])
-    wrist = np.array(pose.wrist(hand)).ravel()
-    return bool(np.abs(angles - np.array(item.angles)).max() < tolerance
-                and np.abs(wrist - np.array(item.wrist)).max() < tolerance)
+def _posed_as(item, angles, wrist, tolerance=1e-4):
+    """Whether joint angles (radians) and a wrist (4x4, metres) are those of a stored candidate."""
+    return bool(np.abs(np.asarray(angles) - np.array(item.angles)).max() < tolerance
+                and np.abs(np.asarray(wrist).ravel() - np.array(item.wrist)).max() < tolerance)
 
 
-def store_hold(hand, target, result):
-    """Keep a Test Grip result with the active candidate if the hand is posed as it and it
-    grasps `target`, else with the wrap of `target`; returns where ("candidate", "wrap") or None."""
+def store_hold(hand, target, result, angles, wrist):
+    """Keep a Test Grip result with the active candidate if the hand, posed at `angles` and
+    `wrist` (as its candidates are stored), is posed as it and it grasps `target`, else with
+    the wrap of `target`; returns where ("candidate", "wrap") or None."""
     hs = hand.handshape
     if len(hs.candidates) and hs.result_target == target.name:
         cand = hs.candidates[min(hs.active_candidate, len(hs.candidates) - 1)]
-        if _posed_as(hand, cand):
+        if _posed_as(cand, angles, wrist):
             _store_hold(cand.hold, result)
             return "candidate"
     if hs.wrap_target == target.name:

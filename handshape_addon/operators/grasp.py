@@ -144,7 +144,8 @@ class HANDSHAPE_OT_show_candidate(ApiOperator, bpy.types.Operator):
 
 
 class HANDSHAPE_OT_animate(ApiOperator, bpy.types.Operator):
-    """Key the reach and the closing onto the active grasp candidate"""
+    """Key the reach and the closing onto the active grasp candidate (a character's digits closing alone, its hand
+    where the animator put it)"""
 
     bl_idname = "handshape.animate"
     bl_label = "Animate"
@@ -160,7 +161,8 @@ class HANDSHAPE_OT_animate(ApiOperator, bpy.types.Operator):
     def act(self, context):
         hand = context.scene.handshape.hand
         worst = api.animate(hand, self.frame_start, self.frame_end, context)
-        return (f"Keyed the reach of '{hand.name}' on frames {self.frame_start}-{self.frame_end} "
+        motion = "the closing of the digits" if characters.is_character(hand) else "the reach"
+        return (f"Keyed {motion} of '{hand.name}' on frames {self.frame_start}-{self.frame_end} "
                 f"(deepest skin penetration along the way {worst * 1000:.1f} mm)")
 
 

@@ -243,13 +243,17 @@ def test_the_active_armature_is_the_default(capfd):
     assert bpy.context.scene.handshape.hand == obj
 
 
-def test_a_character_hand_is_not_animated_nor_its_wrist_moved_yet():
+def test_a_character_hand_is_not_posed_by_dof_name_nor_its_wrist_moved():
     obj = mixamo_armature()
     api.use_character(obj.name, "RIGHT")
     target = api.add_object(shape="CYLINDER", location=(0.0, 0.0, 1.0))
-    with pytest.raises(HandshapeError, match=r"'Armature' is a character's hand \(Mixamo rig, right\): Animate and "
-                                             r"Test Grip work on Handshape hands only for now \(Calculate, Show "
-                                             r"Candidate and Wrap work on it, the wrist kept\)"):
+    with pytest.raises(HandshapeError, match=r"^'Armature' is a character's hand \(Mixamo rig, right\): joint angles "
+                                             r"by DOF name, the reset pose, the DIP coupling and the skin segments "
+                                             r"are Handshape hands' own; pose it with its own controls, or with "
+                                             r"Calculate, Show Candidate, Animate, Wrap and Test Grip \(the wrist "
+                                             r"kept\)$"):
+        api.set_joint_angles(obj, {"index_mcp": 10.0})
+    with pytest.raises(HandshapeError, match="^Hand 'Armature' has no grasp to animate: click Calculate first$"):
         api.animate(obj)
     with pytest.raises(HandshapeError, match="Calculate keeps the wrist where the animator put it"):
         api.calculate(obj, target, wrist="MOVE")

@@ -145,8 +145,8 @@ def test_rigify_calculate_out_of_reach_changes_nothing_and_says_how_far(rig, tmp
         api.calculate(rig, target, wrist="MOVE")
     with pytest.raises(HandshapeError, match="Unknown wrist 'SIDEWAYS': use MOVE or KEEP"):
         api.calculate(rig, target, wrist="SIDEWAYS")
-    with pytest.raises(HandshapeError, match="Animate and Test Grip work on Handshape hands only"):
-        api.animate(rig)
+    with pytest.raises(HandshapeError, match="has no grasp to animate: click Calculate first"):
+        api.animate(rig)  # nothing stored: the refused plan kept nothing
     assert not state_diff(before, full_state())
     # Moved back into reach, the operator with the Wrist option KEEP poses the character.
     target.location = tuple(centre - 0.12 * crig.wrist(rig)[:3, 1])
