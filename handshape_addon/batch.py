@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 
 import bpy
+import numpy as np
 from mathutils import Vector
 
 from . import api, characters, grip, pool, records, registration
@@ -116,16 +117,18 @@ def _grasp(hand, target, grasp, task):
         options = api.PlanOptions(grasp=grasp, friction=friction, keep=max(task.get("candidates", 1), 1),
                                   seed=task.get("seed", 0))
         result = api.calculate(hand, target, options)
-        # A character's grasp is keyed where Calculate posed it: its reach is not animated yet.
-        if result.valid and not characters.is_character(hand):
+        if result.valid:
             api.animate(hand, frames[0], frames[1])
         bodies, poses = records.plan_records(hand, target, result, options.keep), result.candidates
     if task.get("physics"):
-        model = api.model_for(hand)
+        # A character plans in world space with the model of its own hand.
+        model, space = (characters.character_rig(hand).model, np.eye(4)) if characters.is_character(hand) else (
+            api.model_for(hand), None)
         for body, posed in zip(bodies, poses):
             if body["valid"]:
-                segments = grip.candidate_segments(hand, model, posed.angles, posed.wrist)
-                body.update(records.hold_fields(grip.simulate_segments(hand, target, segments, friction)[0]))
+                segments = grip.candidate_segments(hand, model, posed.angles, posed.wrist, space)
+                body.update(records.hold_fields(grip.simulate_segments(hand, target, segments, friction,
+                                                                       space=space)[0]))
     return bodies
 
 

@@ -14,6 +14,7 @@ import pytest
 
 from blender_helpers import full_state, state_diff
 from handshape_addon import api, characters, cli
+from handshape_addon.blender.keys import action_fcurves
 from handshape_addon.errors import HandshapeError
 from handshape_addon.solver.geometry_ops import normalize
 from handshape_addon.solver.kinematics import SEGMENTS, forward_kinematics
@@ -156,13 +157,20 @@ def test_rigify_calculate_out_of_reach_changes_nothing_and_says_how_far(rig, tmp
     assert bpy.ops.handshape.calculate(grasp="PINCH", wrist="KEEP") == {"FINISHED"}
     assert rig.handshape.candidates[0].valid
     assert_on_the_cylinder(rig, crig, rig.handshape.candidates[0], centre - 0.12 * crig.wrist(rig)[:3, 1], axis)
-    # The command line plans for the scene's character hand too, its record in the object's frame.
-    assert cli.command(["grasp", "--input", str(source), "--type", "PINCH", "--json", str(tmp_path / "out.json")]) == 0
+    # The command line plans for the scene's character hand too, its record in the object's frame,
+    # animates the closing onto the grasp and simulates it.
+    assert cli.command(["grasp", "--input", str(source), "--type", "PINCH", "--physics", "--json",
+                        str(tmp_path / "out.json"), "--output", str(tmp_path / "out.blend")]) == 0
     record = json.loads((tmp_path / "out.json").read_text())
     assert record["valid"], record
     assert {c["digit"] for c in record["contacts"]} == {"thumb", "index"}
     for contact in record["contacts"]:  # on the cylinder's side, in its own frame (axis along z)
         assert math.hypot(*contact["point"][:2]) == pytest.approx(RADIUS, abs=2e-4)
+    assert len(record["hold_directions"]) == 6 and record["hold_pads"] >= 2
+    bpy.ops.wm.open_mainfile(filepath=str(tmp_path / "out.blend"))
+    fcurves = action_fcurves(bpy.data.objects["rig"])
+    assert {fc.data_path.split('"')[1] for fc in fcurves} == {f"{b}.R" for b in FK}
+    assert {k.co.x for fc in fcurves for k in fc.keyframe_points} == {1.0, 27.0, 40.0}
 
 
 def test_wrist_keep_on_a_handshape_hand_plans_the_digits_where_the_hand_is():
