@@ -19,8 +19,9 @@ from test_character_wrap import keyed, pose_channels
 rig = test_character_wrap.rig  # the fixture: a Rigify generated rig
 
 ARM_FK = ("upper_arm_fk", "forearm_fk", "hand_fk")
-# The Rigify hand's planner library starts at 5.2 cm for a pinch (its thumb's rest is turned
-# into the palm): a cylinder it can take with a moved wrist.
+# The Rigify hand's planner library starts at 5.2 cm for a pinch (its thumb turns about its own
+# metacarpal's head, nearer the wrist and more palmar than the base our thumb's axes were
+# fitted at): a cylinder it can take with a moved wrist.
 WIDE = 0.035
 
 
