@@ -382,6 +382,8 @@ def test_grip(hand, target, friction=None, key_motion=False, context=None) -> gr
 
 def render_preview(hand, target, filepath, views=("FRONT", "SIDE", "TOP"), context=None):
     """Workbench contact sheet (front, side, top) of the hand and target at the current frame."""
-    if not characters.is_character(hand):  # a character's armature is checked where it is used
-        _check_grasp_inputs(hand, target)
-    return preview.render_checked(_context(context), hand, target, filepath, views)
+    context = _context(context)
+    if characters.is_character(hand):  # framed on its hand, not the body its meshes make
+        return preview.render_checked(context, hand, target, filepath, views, characters.hand_points(hand, context))
+    _check_grasp_inputs(hand, target)
+    return preview.render_checked(context, hand, target, filepath, views)

@@ -372,6 +372,14 @@ def grip_pose(hand, target, context):
     return grip.Posed(grip.placed_segments(rig.model, angles, wrist), angles, wrist, np.eye(4))
 
 
+def hand_points(hand, context):
+    """The heads and tails (world, posed) of the bones of a character's hand, to frame it by."""
+    _, found = _recognised(context, hand.name, hand.handshape.side, "Render Preview")
+    context.view_layer.update()
+    bones = [hand.pose.bones[b] for b in (found.hand, *found.measured.values())]
+    return [tuple(hand.matrix_world @ p) for b in bones for p in (b.head, b.tail)]
+
+
 def character_message(hand):
     """The refusal for what only Handshape hands do, asked of a character's hand."""
     label = LABELS.get(hand.handshape.character, hand.handshape.character)

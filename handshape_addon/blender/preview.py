@@ -48,15 +48,21 @@ def label(scene, text, location, size=0.011):
     return obj
 
 
-def render_views(scene, objects, stem, views=("FRONT", "SIDE", "TOP"), size=300):
-    """Orthographic Workbench renders framing `objects`, one PNG per view; returns the paths."""
-    points = [o.matrix_world @ Vector(c) for o in objects for c in o.bound_box]
+CAMERA_DISTANCE = 2.0  # metres from the framed box's centre
+
+
+def render_views(scene, objects, stem, views=("FRONT", "SIDE", "TOP"), size=300, framed=()):
+    """Orthographic Workbench renders framing `objects` and the points `framed` (world), one
+    PNG per view; returns the paths."""
+    points = [o.matrix_world @ Vector(c) for o in objects for c in o.bound_box] + [Vector(p) for p in framed]
     lo = Vector(tuple(min(p[i] for p in points) for i in range(3)))
     hi = Vector(tuple(max(p[i] for p in points) for i in range(3)))
     centre, extent = (lo + hi) / 2, max((hi - lo)[:]) * 1.35
     cam_data = bpy.data.cameras.new("Preview Camera")
     cam_data.type = "ORTHO"
     cam_data.ortho_scale = extent
+    # Only the framed box's depth: a character's other hand and body stay out of the side view.
+    cam_data.clip_start, cam_data.clip_end = max(CAMERA_DISTANCE - extent, 1e-3), CAMERA_DISTANCE + extent
     cam = bpy.data.objects.new("Preview Camera", cam_data)
     scene.collection.objects.link(cam)
     previous_camera = scene.camera
@@ -65,7 +71,7 @@ def render_views(scene, objects, stem, views=("FRONT", "SIDE", "TOP"), size=300)
     try:
         for view in views:
             d = Vector(VIEWS[view])
-            cam.location = centre + d * 2.0
+            cam.location = centre + d * CAMERA_DISTANCE
             # The camera's Y is its up; looking straight down, world Y is up in the picture.
             cam.rotation_euler = (0.0, 0.0, 0.0) if view == "TOP" else (-d).to_track_quat("-Z", "Y").to_euler()
             path = f"{stem}_{view.lower()}.png"
@@ -116,10 +122,12 @@ def _markers(scene, points, radius=0.0025):
     return objs, mesh
 
 
-def render_grasp_preview(context, hand, target, filepath, views=("FRONT", "SIDE", "TOP"), size=360):
+def render_grasp_preview(context, hand, target, filepath, views=("FRONT", "SIDE", "TOP"), size=360, framed=None):
     """One row of views of `hand` grasping `target` at the current frame, contacts marked.
 
-    Everything else in the scene is hidden from the render while it runs, and restored.
+    Framed on the target and the hand's skins, or on the target and the points `framed` (a
+    character's hand: its meshes are a whole body). Everything else in the scene is hidden
+    from the render while it runs, and restored.
     """
     scene = context.scene
     # A character shows the meshes its armature deforms; Handshape's hand its skins.
@@ -142,7 +150,8 @@ def render_grasp_preview(context, hand, target, filepath, views=("FRONT", "SIDE"
             o.hide_render = o not in keep
         bpy.context.view_layer.update()
         with tempfile.TemporaryDirectory() as tmp:
-            paths = render_views(scene, [target] + skins, str(Path(tmp) / "view"), views, size)
+            framing = [target] + (skins if framed is None else [])
+            paths = render_views(scene, framing, str(Path(tmp) / "view"), views, size, framed or ())
             contact_sheet([paths], filepath)
     finally:
         for o in markers:
@@ -156,7 +165,7 @@ def render_grasp_preview(context, hand, target, filepath, views=("FRONT", "SIDE"
     return filepath
 
 
-def render_checked(context, hand, target, filepath, views):
+def render_checked(context, hand, target, filepath, views, framed=None):
     """`render_grasp_preview` after checking the views and the file (a .png in a folder that
     can be made): api.render_preview's body; returns the path written."""
     check_target(target)
@@ -171,5 +180,5 @@ def render_checked(context, hand, target, filepath, views):
     except OSError as exc:
         raise HandshapeError(f"Cannot write the preview to {path}: {exc.strerror} ({exc.filename}): "
                              "pick another file") from None
-    render_grasp_preview(context, hand, target, str(path), order)
+    render_grasp_preview(context, hand, target, str(path), order, framed=framed)
     return str(path)

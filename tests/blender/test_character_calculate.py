@@ -190,3 +190,18 @@ def test_wrist_keep_on_a_handshape_hand_plans_the_digits_where_the_hand_is():
     for cand in result.candidates:
         np.testing.assert_array_equal(cand.wrist, np.array(before))  # armature space, as it was
     assert hand.handshape.candidates[0].valid
+
+
+def test_a_characters_preview_frames_its_hand_not_its_body(rig, tmp_path):
+    crig, target, _, _ = cylinder_between_thumb_and_index(rig, "RIGHT")
+    # A mesh the armature deforms at the other hand, 1.3 m away, where a body's mesh would reach.
+    left = rig.matrix_world @ rig.pose.bones["DEF-hand.L"].head
+    bpy.ops.mesh.primitive_cube_add(size=0.1, location=left)
+    bpy.context.object.modifiers.new("Armature", "ARMATURE").object = rig
+    path = api.render_preview(rig, target, str(tmp_path / "preview.png"), views=("FRONT",))
+    image = bpy.data.images.load(path)
+    pixels = np.array(image.pixels[:]).reshape(image.size[1], image.size[0], 4)[..., :3]
+    drawn = np.abs(pixels - pixels[0, 0]).max(axis=-1) > 0.02
+    # Framed on the right hand and the cylinder (about 25 cm): the cylinder's side fills a good
+    # part of the view; framed on both hands (1.5 m) it would be a few pixels.
+    assert drawn.mean() > 0.03, drawn.mean()
