@@ -294,16 +294,16 @@ def wrap(hand, target, approach="PALM_NORMAL", direction=(0.0, 0.0, -1.0), step_
     """Power grasp (SPEC 4): approach until the skin touches, close joint after joint, key it.
 
     `direction` (world) is used when approach is CUSTOM: the way the palm travels. `wrist`
-    MOVE (a Handshape hand's default) places the hand; KEEP (a character's) closes the digits
-    from where the hand is. Returns the solver's WrapResult (armature space; world space for
-    a character); the result is stored on the hand.
+    MOVE (a Handshape hand's default) places the hand (a character's through its IK hand
+    control); KEEP (a character's default) closes the digits from where the hand is. Returns
+    the solver's WrapResult (armature space; world space for a character); the result is
+    stored on the hand.
     """
     return progress.run(wrap_steps(hand, target, approach, direction, step_degrees, frame_start, frame_end, context,
                                    wrist))
 
 
-def _check_wrap_inputs(hand, target, approach):
-    _check_grasp_inputs(hand, target)
+def _check_approach(approach):
     if approach not in ("PALM_NORMAL", "CUSTOM"):
         raise HandshapeError(f"Unknown approach {approach!r}: use PALM_NORMAL or CUSTOM")
 
@@ -323,14 +323,15 @@ def _check_wrap_settings(step_degrees, frame_start, frame_end, wrist):
                              "frames after the start (the approach and 15 closing joints)")
 
 
-def _custom_direction(hand, approach, direction):
-    """The CUSTOM approach direction in armature space (a unit vector), or None for PALM_NORMAL."""
+def _custom_direction(approach, direction):
+    """The CUSTOM approach direction as a unit vector (in the space `direction` is in), or None
+    for PALM_NORMAL."""
     if approach != "CUSTOM":
         return None
-    d = targets.hand_direction(hand, direction)
-    if d.length < 1e-9:
+    d = np.array([float(x) for x in direction])
+    if np.linalg.norm(d) < 1e-9:
         raise HandshapeError("The custom approach direction is zero: give a direction")
-    return np.array(d.normalized())
+    return d / np.linalg.norm(d)
 
 
 def wrap_steps(hand, target, approach="PALM_NORMAL", direction=(0.0, 0.0, -1.0), step_degrees=2.0, frame_start=1,
@@ -338,10 +339,12 @@ def wrap_steps(hand, target, approach="PALM_NORMAL", direction=(0.0, 0.0, -1.0),
     """`wrap` as a solve of steps; the scene changes only after the last one, all or nothing."""
     context = _context(context)
     _check_wrap_settings(step_degrees, frame_start, frame_end, wrist)
-    if characters.is_character(hand):
-        return (yield from characters.wrap_steps(hand, target, wrist, step_degrees, frame_start, frame_end, context))
-    _check_wrap_inputs(hand, target, approach)
-    custom = _custom_direction(hand, approach, direction)
+    _check_approach(approach)
+    if characters.is_character(hand):  # its wrap is in world space, as `direction` is
+        return (yield from characters.wrap_steps(hand, target, wrist, _custom_direction(approach, direction),
+                                                 step_degrees, frame_start, frame_end, context))
+    _check_grasp_inputs(hand, target)
+    custom = _custom_direction(approach, targets.hand_direction(hand, direction))
     model = model_for(hand)
     bpy.context.view_layer.update()
     yield 0.0, "reading the target"

@@ -60,6 +60,25 @@ def place_wrist(hand, rig, wrist, context):
     return stretch
 
 
+def key_wrist_path(hand, rig, schedule, frame_start, frame_end, context):
+    """Key the IK hand control along a schedule's wrists (animation.Key, world) through place_wrist:
+    at its first key, where the wrist changes and at its last, linear in between (the straight
+    approach the wrap checked); the control's own keys in the frame range are replaced, so none
+    of them carries the hand off during the closing. Returns the arm's largest stretch."""
+    control = hand.pose.bones[rig.found.ik_control]
+    channels = [(f'pose.bones["{control.name}"].{prop}', i)
+                for prop, n in (("location", 3), rotation_channel(control)) for i in range(n)]
+    keys.clear_range(hand, channels, frame_start, frame_end)
+    stretch = 0.0
+    for k, key in enumerate(schedule):
+        changes = k == 0 or not np.allclose(key.wrist, schedule[k - 1].wrist, atol=REACH_TOL)
+        if changes or k == len(schedule) - 1:
+            context.scene.frame_set(key.frame)  # the control's keys so far evaluated there, then moved
+            stretch = max(stretch, place_wrist(hand, rig, key.wrist, context))
+    keys.set_interpolation(hand, channels, frame_start, frame_end, "LINEAR")
+    return stretch
+
+
 def reach_order(hand, rig, candidates, context):
     """The candidates in the order the arm takes them: valid ones the hand reaches without
     stretching the arm first, then the others by how much the arm stretches, then those the hand

@@ -3,6 +3,7 @@
     hand = hs.use_character("rig", "RIGHT")   # the armature becomes the scene's hand
     hand.report   # "Rigify generated rig, right hand: 5 digits, 15 phalanges, 4 metacarpals, ..."
     hs.wrap(rig, target)   # the digits close from where the animator put the hand (wrist KEEP)
+    hs.wrap(rig, target, wrist="MOVE")   # the palm approaches it first, the hand on its IK control
     hs.calculate(rig, target, grasp="PINCH")   # the best pinch reachable from there, keyed
     hs.animate(rig, 1, 40)                     # the digits close onto it over frames 1-40
     hs.test_grip(rig, target)                  # does it hold? (the capsules of its hand model)
@@ -27,7 +28,7 @@ from .blender import keys, results, transaction
 from .blender import target as targets
 from .blender.bvh import BVHOverlapQuery
 from .blender.character import posed_world, rest_bones, rest_world, rotation_channel, skin_samples, turn_bones
-from .character_wrist import check_movable, follow_wrist, reach_order, stretch_note
+from .character_wrist import check_movable, follow_wrist, key_wrist_path, reach_order, stretch_note
 from .errors import HandshapeError, kind_phrase, linked_message, object_mode_message
 from .solver import SIDES, animation, precision, progress
 from .solver import wrap as wrap_solver
@@ -197,10 +198,14 @@ def _store_wrap(hand, target, result, rig):
     hs.wrap_hold.tested = False
 
 
-def wrap_steps(hand, target, wrist, step_degrees, frame_start, frame_end, context):
-    """The wrap of a character's hand with its wrist kept: api.wrap_steps for a character."""
-    _kept_wrist(hand, wrist, "wrap")
+def wrap_steps(hand, target, wrist, direction, step_degrees, frame_start, frame_end, context):
+    """api.wrap_steps for a character's hand, in world space. KEEP (the default) closes the digits
+    from where the animator put the hand; MOVE is Handshape's hand's wrap (the palm approaches
+    along its normal, or `direction`, from the side the hand is on, then the digits close from
+    the open hand), the hand keyed along the approach through the rig's IK hand control."""
     rig, start, current = _posed_rig(hand, target, context, "Wrap")
+    if wrist == "MOVE":
+        check_movable(hand, rig.found, "Wrap")
     yield 0.0, "reading the target"
     try:
         surface, (verts, tris) = yield from progress.scaled(targets.surface_steps(
@@ -208,15 +213,23 @@ def wrap_steps(hand, target, wrist, step_degrees, frame_start, frame_end, contex
             space=np.eye(4)), 0.0, 0.3)
         yield 0.3, "building the contact test"
         query = BVHOverlapQuery(surface, verts, tris, rig.model)
-        result = yield from progress.scaled(wrap_kept_steps(rig.model, surface, query, start, step_degrees, current),
-                                            0.35, 1.0)
+        # A moved hand faces the object from where it is, its fingers the way they point now.
+        solve = wrap_solver.wrap_steps(rig.model, surface, query, direction, step_degrees, start[:3, 3],
+                                       start[:3, 0]) if wrist == "MOVE" else \
+            wrap_kept_steps(rig.model, surface, query, start, step_degrees, current)
+        result = yield from progress.scaled(solve, 0.35, 1.0)
     except WrapError as exc:
         raise HandshapeError(f"Cannot wrap '{target.name}' with '{hand.name}': {exc}") from None
     schedule = animation.wrap_keys(rig.model, result, frame_start, frame_end)
     with transaction.hand_write(hand, "Wrap", context):
-        key_schedule(hand, rig, schedule, frame_start, frame_end)
+        stretch = key_wrist_path(hand, rig, schedule, frame_start, frame_end, context) if wrist == "MOVE" else 0.0
+        # The digits are keyed relative to the hand as it is placed (the approach only translates it).
+        now = rig.wrist(hand)
+        key_schedule(hand, rig, [replace(k, wrist=now) for k in schedule], frame_start, frame_end)
         _store_wrap(hand, target, result, rig)
         context.scene.frame_set(frame_end)
+    note = stretch_note(stretch)
+    result.notes += [note] if note else []
     return result
 
 
@@ -237,13 +250,6 @@ def _posed_rig(hand, target, context, what):
     rig = _checked_rig(hand, target, context, what)
     start = rig.wrist(hand)
     return rig, start, rig.current_angles(hand, start)
-
-
-def _kept_wrist(hand, wrist, what):
-    """Refuse a wrist a character's hand cannot take in `what` (the wrap keeps it)."""
-    if wrist == "MOVE":
-        raise HandshapeError(f"'{hand.name}' is a character's hand: its {what} keeps the wrist where the animator "
-                             f"put it (wrist KEEP); moving a character's wrist is not supported yet")
 
 
 def _character_plan(hand, target, options, wrist, context):

@@ -196,7 +196,8 @@ class HANDSHAPE_OT_wrap(SteppedOperator, bpy.types.Operator):
         self.report({"WARNING" if result.warnings else "INFO"},
                     f"Wrapped '{s.target.name}': {len(result.contacts)} bones in contact, contact ratio "
                     f"{result.contact_ratio:.2f}, largest penetration {result.max_penetration * 1000:.2f} mm, "
-                    f"keyed on frames {self.frame_start}-{self.frame_end}{warn}")
+                    f"keyed on frames {self.frame_start}-{self.frame_end}{warn}"
+                    + "".join(f"; {note}" for note in result.notes))
         return {"FINISHED"}
 
 

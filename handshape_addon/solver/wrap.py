@@ -103,6 +103,7 @@ class WrapResult:
     max_penetration: float      # metres
     warnings: list = field(default_factory=list)
     start_angles: np.ndarray | None = None   # the pose the closing starts from; None: preshape()
+    notes: list = field(default_factory=list)  # what the user should know of the wrap (a stretched arm)
 
 
 def placed_capsules(model, q, wrist):
@@ -111,9 +112,10 @@ def placed_capsules(model, q, wrist):
     return heads @ r.T + t, tails @ r.T + t, radii
 
 
-def wrist_facing(model, surface, direction=None, start_point=np.zeros(3)):
+def wrist_facing(model, surface, direction=None, start_point=np.zeros(3), fingers=None):
     """A wrist pose whose palm faces the object: the palm normal (H's y) along `direction`
-    (default toward the centre of mass from the palm side), the fingers across the long axis.
+    (default toward the centre of mass from the palm side), the fingers across the long axis,
+    pointing the way of `fingers` (a direction) when given.
 
     The hand starts clear of the object, at a distance of its size plus a hand length.
     """
@@ -138,6 +140,9 @@ def wrist_facing(model, surface, direction=None, start_point=np.zeros(3)):
     if model.side == "LEFT":
         z = -z
     x = np.cross(y, z)
+    if fingers is not None and x @ np.asarray(fingers, float) < 0:
+        # Of the two hands facing the object so, the one a character's arm takes without turning round.
+        x, z = -x, -z
     # The palm's centre (between the metacarpal heads) goes onto the line through the
     # centre of mass along the approach.
     palm_centre = PALM_CENTRE * model.hand_length * np.array([1, 1, model.mirror])
@@ -381,9 +386,11 @@ def _confirmed(query, capsules_at, angle, start):
     return lo
 
 
-def wrap(model: HandModel, surface, query=None, direction=None, step_degrees=2.0, start_point=np.zeros(3)) -> WrapResult:
-    """Approach along the palm normal (or `direction`) until the skin touches, then close."""
-    return run(wrap_steps(model, surface, query, direction, step_degrees, start_point))
+def wrap(model: HandModel, surface, query=None, direction=None, step_degrees=2.0, start_point=np.zeros(3),
+         fingers=None) -> WrapResult:
+    """Approach along the palm normal (or `direction`) until the skin touches, then close
+    (`start_point` and `fingers`: see wrist_facing)."""
+    return run(wrap_steps(model, surface, query, direction, step_degrees, start_point, fingers))
 
 
 def size_limits(model: HandModel):
@@ -410,14 +417,15 @@ def check_size(model: HandModel, extents):
                         "object or a smaller hand")
 
 
-def wrap_steps(model: HandModel, surface, query=None, direction=None, step_degrees=2.0, start_point=np.zeros(3)):
+def wrap_steps(model: HandModel, surface, query=None, direction=None, step_degrees=2.0, start_point=np.zeros(3),
+               fingers=None):
     """`wrap` as a solve that yields (fraction, stage) between its pieces (solver/progress.py)."""
     query = query or SurfaceQuery(surface)
     grasped = getattr(surface, "grasped", None)
     warnings = [grasped.note] if grasped is not None and grasped.solid is not None else []
     check_size(model, surface.extents)
     yield 0.0, "facing the object"
-    start = wrist_facing(model, surface, direction, start_point)
+    start = wrist_facing(model, surface, direction, start_point, fingers)
     palm = start[:3, 1].copy()
     q0 = preshape(model)
     yield 0.05, "approaching"

@@ -143,8 +143,8 @@ def test_rigify_calculate_out_of_reach_changes_nothing_and_says_how_far(rig, tmp
     # The Calculate button says so, and leaves everything as it was too.
     assert bpy.ops.handshape.calculate(grasp="PINCH") == {"CANCELLED"}
     assert not state_diff(before, full_state())
-    with pytest.raises(HandshapeError, match="moving a character's wrist is not supported yet"):
-        api.wrap(rig, target, wrist="MOVE")
+    with pytest.raises(HandshapeError, match="Unknown approach 'SIDEWAYS': use PALM_NORMAL or CUSTOM"):
+        api.wrap(rig, target, wrist="MOVE", approach="SIDEWAYS")
     with pytest.raises(HandshapeError, match="Unknown wrist 'SIDEWAYS': use MOVE or KEEP"):
         api.calculate(rig, target, wrist="SIDEWAYS")
     with pytest.raises(HandshapeError, match="has no grasp to animate: click Calculate first"):

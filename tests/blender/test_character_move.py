@@ -1,7 +1,7 @@
-"""Calculate with the wrist MOVE on a character's own hand (SPEC 12): the planner places the hand,
-the rig's IK hand control takes it there (Rigify hand_ik), keyed with the FK finger controls; the
-FK arm is left as it is. Checked on the character: its DEF bones against the solver's capsules and
-the cylinder.
+"""Calculate and the Wrap with the wrist MOVE on a character's own hand (SPEC 12): the planner
+places the hand (the wrap's palm approaches the object), the rig's IK hand control takes it there
+(Rigify hand_ik), keyed with the FK finger controls; the FK arm is left as it is. Checked on the
+character: its DEF bones against the solver's capsules and the cylinder.
 """
 import bpy
 import numpy as np
@@ -11,10 +11,12 @@ from mathutils import Vector
 from blender_helpers import full_state, state_diff
 from handshape_addon import api, characters
 from handshape_addon.errors import HandshapeError
+from handshape_addon.solver.kinematics import SEGMENTS
+from handshape_addon.solver.wrap import placed_capsules
 
 import test_character_wrap
 from test_character_calculate import FK, assert_on_the_cylinder, cylinder_between_thumb_and_index, hand_matrix
-from test_character_wrap import keyed, pose_channels
+from test_character_wrap import cylinder_gap, cylinder_in_palm, def_capsules, keyed, pose_channels
 
 rig = test_character_wrap.rig  # the fixture: a Rigify generated rig
 
@@ -123,3 +125,63 @@ def test_a_rig_without_an_ik_hand_control_keeps_its_wrist(rig):
         api.calculate(meta, target, grasp="PINCH", wrist="MOVE")
     assert not state_diff(before, full_state())
     assert characters.is_character(meta)
+
+
+def test_rigify_wrap_moves_the_hand_to_the_object_by_its_ik_control(rig):
+    bend_arm(rig, "RIGHT")
+    # 12 cm beyond the palm: out of the digits' reach from where the hand is.
+    crig, target, centre, axis = cylinder_in_palm(rig, "RIGHT", clearance=0.12)
+    control = "hand_ik.R"
+    before = full_state()
+    with pytest.raises(HandshapeError, match="no digit reaches the object from where the hand is"):
+        api.wrap(rig, target)  # wrist KEEP, the default
+    assert not state_diff(before, full_state())
+    poses, keys_before, placed = pose_channels(rig), keyed(rig), crig.wrist(rig)
+    arm_before = {b: poses[f"{b}.R"] for b in ARM_FK}
+    result = api.wrap(rig, target, wrist="MOVE", frame_start=1, frame_end=60)
+    # The palm faces the cylinder from the side the hand was on, the fingers pointing as they did.
+    assert result.wrist[:3, 0] @ placed[:3, 0] > 0.9 and result.wrist[:3, 1] @ placed[:3, 1] > 0.9
+
+    # The palm came to the cylinder and every digit closed onto it.
+    for digit in ("index", "middle", "ring", "little"):
+        assert f"{digit}_distal" in result.contacts, digit
+    assert {"thumb_proximal", "thumb_distal"} & set(result.contacts)
+    assert result.max_penetration <= 0.5e-3
+    # The hand frame is the wrap's wrist, and the character's DEF bones are the solver's capsules.
+    assert bpy.context.scene.frame_current == 60
+    np.testing.assert_allclose(crig.wrist(rig), result.wrist, atol=1e-4)
+    heads, tails, radii = placed_capsules(crig.model, result.angles, result.wrist)
+    bones = def_capsules(rig, crig)
+    for i, segment in enumerate(SEGMENTS):
+        head, tail = bones[segment]
+        assert np.linalg.norm(head - heads[i]) < 1e-3 and np.linalg.norm(tail - tails[i]) < 1e-3, segment
+        assert cylinder_gap(head, tail, radii[i], centre, axis) >= -0.5e-3, segment
+    assert result.notes == [] and arm_stretch(rig, "RIGHT") <= 0.01  # a bent arm reaches it as it is
+
+    # Keys only on the IK hand control and the FK finger controls; the FK arm is as it was.
+    after = pose_channels(rig)
+    changed = {name for name in after if after[name] != poses[name]}
+    fingers = {f"{b}.R" for b in FK}
+    assert control in changed and changed <= fingers | {control}, changed - fingers - {control}
+    assert {b: after[f"{b}.R"] for b in ARM_FK} == arm_before
+    new = {path for path, points in keyed(rig).items() if points != keys_before.get(path)}
+    assert {path.split('"')[1] for path, _ in new} == fingers | {control}
+    # The approach is keyed: the hand starts back from the cylinder, palm first along its normal.
+    bpy.context.scene.frame_set(1)
+    np.testing.assert_allclose(crig.wrist(rig), result.start_wrist, atol=1e-4)
+    travel = result.wrist[:3, 3] - result.start_wrist[:3, 3]
+    assert np.linalg.norm(np.cross(travel, result.wrist[:3, 1])) < 1e-6 and travel @ result.wrist[:3, 1] > 0.05
+    # The Wrap button does it too, and says so.
+    bpy.context.scene.frame_set(60)
+    assert bpy.ops.handshape.wrap(wrist="MOVE", frame_start=1, frame_end=60) == {"FINISHED"}
+    np.testing.assert_allclose(crig.wrist(rig), result.wrist, atol=1e-4)
+
+
+def test_a_rig_without_an_ik_hand_control_refuses_the_wrap_moving_its_wrist(rig):
+    meta = bpy.data.objects["metarig"]
+    bpy.context.view_layer.objects.active = meta
+    _, target, _, _ = cylinder_in_palm(meta, "RIGHT", clearance=0.12)
+    before = full_state()
+    with pytest.raises(HandshapeError, match="has no IK hand control to move its wrist with: its Wrap keeps"):
+        api.wrap(meta, target, wrist="MOVE")
+    assert not state_diff(before, full_state())

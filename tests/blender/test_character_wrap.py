@@ -155,8 +155,8 @@ def test_rigify_wrap_refuses_an_object_out_of_reach_and_the_operator_and_cli_wra
                                              r"\d+\.\d cm from the nearest fingertip"):
         api.wrap(rig, target)
     assert not state_diff(before, full_state())
-    with pytest.raises(HandshapeError, match="moving a character's wrist is not supported yet"):
-        api.wrap(rig, target, wrist="MOVE")
+    with pytest.raises(HandshapeError, match="The custom approach direction is zero: give a direction"):
+        api.wrap(rig, target, wrist="MOVE", approach="CUSTOM", direction=(0.0, 0.0, 0.0))
     # Back into the palm: the Wrap button (the operator) poses the character.
     wrist = crig.wrist(rig)
     target.location = tuple(centre - wrist[:3, 1] * (0.25 - 0.004))

@@ -49,6 +49,20 @@ def test_the_approach_does_not_jump_over_a_thin_plate():
     assert wrist[1, 3] < 0.05  # still on the near side
 
 
+@pytest.mark.parametrize("way", [1.0, -1.0])
+def test_the_hand_faces_the_object_with_its_fingers_the_way_asked(way):
+    """Of the two hands whose palm faces a rod the same way, `fingers` picks the one pointing its way."""
+    model = load_model()
+    surface = Cylinder([0.3, 0.05, 0.0], np.eye(3), 0.02, 0.12)
+    free = wrap(model, surface)
+    fingers = way * free.wrist[:3, 0] + 0.3 * free.wrist[:3, 1]  # roughly: only its side of the palm counts
+    result = wrap(model, surface, fingers=fingers)
+    np.testing.assert_allclose(result.wrist[:3, 0], way * free.wrist[:3, 0], atol=1e-9)
+    np.testing.assert_allclose(result.wrist[:3, 1], free.wrist[:3, 1], atol=1e-9)  # the same palm normal
+    heads, tails, radii = placed_capsules(model, result.angles, result.wrist)
+    assert sampled_gap(surface, heads, tails, radii) >= -PENETRATION_TOL and result.contact_ratio >= 0.5
+
+
 def test_wrap_steps_report_rising_progress_and_give_the_same_result():
     model = load_model()
     surface = Cylinder([0.3, 0.05, 0.0], np.eye(3), 0.02, 0.12)
