@@ -39,7 +39,7 @@ APPROACH_ITEMS = (
 )
 WRIST_ITEMS = (
     ("DEFAULT", "Default", "Move a Handshape hand's wrist; keep a character's where the animator put it"),
-    ("MOVE", "Move", "Place the hand: Calculate chooses the wrist (a character's through its IK hand control), "
+    ("MOVE", "Move", "Place the hand (a character's through its IK hand control): Calculate chooses the wrist, "
                      "the Wrap's palm approaches until it touches"),
     ("KEEP", "Keep", "Keep the hand where it is: only the digits move onto the object"),
 )

@@ -171,10 +171,14 @@ def test_rigify_wrap_moves_the_hand_to_the_object_by_its_ik_control(rig):
     np.testing.assert_allclose(crig.wrist(rig), result.start_wrist, atol=1e-4)
     travel = result.wrist[:3, 3] - result.start_wrist[:3, 3]
     assert np.linalg.norm(np.cross(travel, result.wrist[:3, 1])) < 1e-6 and travel @ result.wrist[:3, 1] > 0.05
-    # The Wrap button does it too, and says so.
+    # The Wrap button does it too, along a custom direction (world): the palm comes that way.
     bpy.context.scene.frame_set(60)
-    assert bpy.ops.handshape.wrap(wrist="MOVE", frame_start=1, frame_end=60) == {"FINISHED"}
-    np.testing.assert_allclose(crig.wrist(rig), result.wrist, atol=1e-4)
+    tilt = np.radians(20)
+    way = np.cos(tilt) * placed[:3, 1] + np.sin(tilt) * np.cross(axis, placed[:3, 1])
+    assert bpy.ops.handshape.wrap(wrist="MOVE", approach="CUSTOM", direction=tuple(way), frame_start=1,
+                                  frame_end=60) == {"FINISHED"}
+    np.testing.assert_allclose(crig.wrist(rig)[:3, 1], way / np.linalg.norm(way), atol=1e-4)
+    assert "DEF-f_index.03.R" in rig.handshape.wrap_contacts
 
 
 def test_a_rig_without_an_ik_hand_control_refuses_the_wrap_moving_its_wrist(rig):
