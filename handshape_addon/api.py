@@ -324,8 +324,7 @@ def _check_wrap_settings(step_degrees, frame_start, frame_end, wrist):
 
 
 def _custom_direction(approach, direction):
-    """The CUSTOM approach direction as a unit vector (in the space `direction` is in), or None
-    for PALM_NORMAL."""
+    """The CUSTOM approach direction as a unit vector (world), or None for PALM_NORMAL."""
     if approach != "CUSTOM":
         return None
     d = np.array([float(x) for x in direction])
@@ -340,11 +339,13 @@ def wrap_steps(hand, target, approach="PALM_NORMAL", direction=(0.0, 0.0, -1.0),
     context = _context(context)
     _check_wrap_settings(step_degrees, frame_start, frame_end, wrist)
     _check_approach(approach)
+    custom = _custom_direction(approach, direction)
     if characters.is_character(hand):  # its wrap is in world space, as `direction` is
-        return (yield from characters.wrap_steps(hand, target, wrist, _custom_direction(approach, direction),
-                                                 step_degrees, frame_start, frame_end, context))
+        return (yield from characters.wrap_steps(hand, target, wrist, custom, step_degrees, frame_start, frame_end,
+                                                 context))
     _check_grasp_inputs(hand, target)
-    custom = _custom_direction(approach, targets.hand_direction(hand, direction))
+    if custom is not None:  # into the armature space the hand's wrap runs in
+        custom = np.array(targets.hand_direction(hand, custom).normalized())
     model = model_for(hand)
     bpy.context.view_layer.update()
     yield 0.0, "reading the target"
