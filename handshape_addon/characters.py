@@ -391,5 +391,4 @@ def character_message(hand):
     label = LABELS.get(hand.handshape.character, hand.handshape.character)
     return (f"'{hand.name}' is a character's hand ({label}, {hand.handshape.side.lower()}): joint angles by DOF "
             "name, the reset pose, the DIP coupling and the skin segments are Handshape hands' own; pose it "
-            "with its own controls, or with Calculate, Show Candidate, Animate, Wrap and Test Grip (the wrist "
-            "kept)")
+            "with its own controls, or with Calculate, Show Candidate, Animate, Wrap and Test Grip")

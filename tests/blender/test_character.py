@@ -250,8 +250,7 @@ def test_a_character_hand_is_not_posed_by_dof_name_nor_its_wrist_moved():
     with pytest.raises(HandshapeError, match=r"^'Armature' is a character's hand \(Mixamo rig, right\): joint angles "
                                              r"by DOF name, the reset pose, the DIP coupling and the skin segments "
                                              r"are Handshape hands' own; pose it with its own controls, or with "
-                                             r"Calculate, Show Candidate, Animate, Wrap and Test Grip \(the wrist "
-                                             r"kept\)$"):
+                                             r"Calculate, Show Candidate, Animate, Wrap and Test Grip$"):
         api.set_joint_angles(obj, {"index_mcp": 10.0})
     with pytest.raises(HandshapeError, match="^Hand 'Armature' has no grasp to animate: click Calculate first$"):
         api.animate(obj)
