@@ -19,21 +19,20 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import bpy  # noqa: E402, I001  (before addon_utils, which the bpy module provides)
-import addon_utils  # noqa: E402
 import numpy as np  # noqa: E402
 from mathutils import Matrix, Vector  # noqa: E402
 
-import handshape_addon  # noqa: E402
 from handshape_addon import api, characters  # noqa: E402
 from handshape_addon.errors import HandshapeError  # noqa: E402
 from handshape_addon.solver.geometry_ops import normalize  # noqa: E402
 from handshape_addon.solver.kinematics import forward_kinematics  # noqa: E402
 from handshape_addon.solver.precision_keep import preshape_angles  # noqa: E402
 
-from character_wrap import capsule_skin  # noqa: E402
+from character_wrap import capsule_skin, rigify_rig  # noqa: E402
 
 RADIUS, HEIGHT, WIDE = 0.02, 0.16, 0.035
 VIEWS = ("FRONT", "SIDE")
+SHEET_SCALE = 0.6
 
 
 def between_thumb_and_index(crig, wrist, away=0.0):
@@ -131,21 +130,17 @@ def tile(rows, out):
     sheet = np.concatenate(pixels[::-1], axis=0)  # Blender's images start at the bottom row
     image = bpy.data.images.new("sheet", sheet.shape[1], sheet.shape[0], alpha=True)
     image.pixels = sheet.ravel()
+    # Scaled down: at the previews' own size the sheet is 2.7 MB, too big to keep in the repository.
+    image.scale(round(SHEET_SCALE * sheet.shape[1]), round(SHEET_SCALE * sheet.shape[0]))
     image.filepath_raw, image.file_format = str(out), "PNG"
     image.save()
 
 
 def main(out):
-    if not hasattr(bpy.types.Scene, "handshape"):
-        handshape_addon.register()
-    addon_utils.enable("rigify", default_set=True)
-    bpy.ops.object.armature_human_metarig_add()
-    bpy.ops.pose.rigify_generate()
-    rig = bpy.data.objects["rig"]
-    api.use_character(rig.name, "RIGHT")
-    capsule_skin(rig, characters.character_rig(rig))
-    api.use_character(rig.name, "LEFT")
-    capsule_skin(rig, characters.character_rig(rig))
+    rig = rigify_rig()
+    for side in ("RIGHT", "LEFT"):
+        api.use_character(rig.name, side)
+        capsule_skin(rig, characters.character_rig(rig))
     folder = Path(tempfile.mkdtemp())
     rows = []
     for k, case in enumerate(CASES):

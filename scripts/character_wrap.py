@@ -48,13 +48,18 @@ def capsule_skin(rig, crig):
     return skin
 
 
-def main(out):
+def rigify_rig():
+    """A Rigify generated rig from the human metarig, with Handshape registered."""
     if not hasattr(bpy.types.Scene, "handshape"):
         handshape_addon.register()
     addon_utils.enable("rigify", default_set=True)
     bpy.ops.object.armature_human_metarig_add()
     bpy.ops.pose.rigify_generate()
-    rig = bpy.data.objects["rig"]
+    return bpy.data.objects["rig"]
+
+
+def main(out):
+    rig = rigify_rig()
     api.use_character(rig.name, "RIGHT")
     crig = characters.character_rig(rig)
     capsule_skin(rig, crig)
