@@ -14,6 +14,7 @@ import numpy as np
 from mathutils import Matrix
 
 from .blender import keys
+from .blender.transaction import POSE_CHANNELS
 from .blender.character import posed_world, rotation_channel
 from .errors import HandshapeError
 
@@ -22,7 +23,6 @@ TURN_TOL = math.radians(0.05)
 PLACING_PASSES = 3          # a control under a constraint may need the leftover turn again
 STRETCH_NOTED = 0.01        # an arm longer than its rest by more than this is said to stretch
 ARM_LEVELS = 5              # the hand bone's parents looked at for stretching: a whole arm's deforming bones
-CONTROL_CHANNELS = ("location", "rotation_quaternion", "rotation_euler", "rotation_axis_angle", "scale")
 
 
 def check_movable(hand, found, what):
@@ -32,7 +32,7 @@ def check_movable(hand, found, what):
                              f"{what} keeps the wrist where the animator put it (wrist KEEP)")
 
 
-def _off(reached, wrist):
+def frame_offset(reached, wrist):
     """(metres, radians) between two hand frames."""
     turn = reached[:3, :3].T @ wrist[:3, :3]
     return float(np.linalg.norm(reached[:3, 3] - wrist[:3, 3])), \
@@ -42,7 +42,7 @@ def _off(reached, wrist):
 def follow_wrist(hand, rig, wrist, context):
     """Move the character's hand to `wrist` (4x4 world) when it is elsewhere and the rig has an IK
     hand control (place_wrist); a rig without one keeps its hand. Returns the arm's stretch."""
-    off, turn = _off(rig.wrist(hand), np.asarray(wrist, float))
+    off, turn = frame_offset(rig.wrist(hand), np.asarray(wrist, float))
     if (off <= REACH_TOL and turn <= TURN_TOL) or rig.found.ik_control is None:
         return 0.0
     return place_wrist(hand, rig, wrist, context)
@@ -85,7 +85,7 @@ def reach_order(hand, rig, candidates, context):
     cannot reach; the planner's order within each. Each is tried on the rig's own IK; the
     control is put back as it was."""
     control = hand.pose.bones[rig.found.ik_control]
-    saved = [(name, tuple(getattr(control, name))) for name in CONTROL_CHANNELS]
+    saved = [(name, tuple(getattr(control, name))) for name in POSE_CHANNELS]
     costs = []
     for c in candidates:
         try:
@@ -108,13 +108,13 @@ def _moved_control(hand, rig, wrist, context):
     context.view_layer.update()
     for _ in range(PLACING_PASSES):
         reached = rig.wrist(hand)
-        off, turn = _off(reached, wrist)
+        off, turn = frame_offset(reached, wrist)
         if off <= REACH_TOL and turn <= TURN_TOL:
             break
         move = wrist @ np.linalg.inv(reached)
         control.matrix = Matrix((to_armature @ move @ posed_world(hand, name)).tolist())
         context.view_layer.update()
-    off, turn = _off(rig.wrist(hand), wrist)
+    off, turn = frame_offset(rig.wrist(hand), wrist)
     if off > REACH_TOL or turn > TURN_TOL:
         raise HandshapeError(f"'{hand.name}': the hand does not follow its IK hand control '{name}' (it stays "
                              f"{off * 100:.1f} cm and {math.degrees(turn):.0f} degrees from the grasp's wrist): switch "

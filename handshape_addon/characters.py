@@ -28,7 +28,7 @@ from .blender import keys, results, transaction
 from .blender import target as targets
 from .blender.bvh import BVHOverlapQuery
 from .blender.character import posed_world, rest_bones, rest_world, rotation_channel, skin_samples, turn_bones
-from .character_wrist import check_movable, follow_wrist, key_wrist_path, reach_order, stretch_note
+from .character_wrist import check_movable, follow_wrist, frame_offset, key_wrist_path, reach_order, stretch_note
 from .errors import HandshapeError, kind_phrase, linked_message, object_mode_message
 from .solver import SIDES, animation, precision, progress
 from .solver import wrap as wrap_solver
@@ -334,12 +334,11 @@ def _grasp_wrist_at(hand, rig, wrist, frame, context):
     the candidate's `wrist` (an animated arm can carry the hand elsewhere by then)."""
     context.scene.frame_set(frame)
     there = rig.wrist(hand)
-    off = float(np.linalg.norm(there[:3, 3] - wrist[:3, 3]))
+    off, turn = frame_offset(there, wrist)
     if off > WRIST_MOVED or np.abs(there[:3, :3] - wrist[:3, :3]).max() > WRIST_MOVED:
-        turn = np.degrees(np.arccos(np.clip((np.trace(there[:3, :3].T @ wrist[:3, :3]) - 1) / 2, -1.0, 1.0)))
-        raise HandshapeError(f"At frame {frame} the hand of '{hand.name}' is {off * 100:.1f} cm and {turn:.0f} "
-                             "degrees from where its grasp was calculated: end the range at the frame you "
-                             f"calculated at, or Calculate again at frame {frame}")
+        raise HandshapeError(f"At frame {frame} the hand of '{hand.name}' is {off * 100:.1f} cm and "
+                             f"{np.degrees(turn):.0f} degrees from where its grasp was calculated: end the range "
+                             f"at the frame you calculated at, or Calculate again at frame {frame}")
 
 
 def animate(hand, cand, target, frame_start, frame_end, context):
