@@ -103,20 +103,20 @@ def _hand_for(target):
     return api.add_hand(location=tuple(centre - Vector(OBJECT_IN_HAND_FRAME)))
 
 
-def _grasp(hand, target, grasp, task):
+def _grasp(hand, target, grasp, task, wrist):
     """Wrap or plan and animate; returns one record body per rank (records.py), with the
     physics check of each valid one when the task asks for it."""
     frames = task.get("frames")
     friction = task.get("friction", 0.5)
     if grasp == "WRAP":
         frames = frames or (1, 60)
-        result = api.wrap(hand, target, frame_start=frames[0], frame_end=frames[1])
+        result = api.wrap(hand, target, frame_start=frames[0], frame_end=frames[1], wrist=wrist)
         bodies, poses = [records.wrap_record(hand, target, result)], [result]
     else:
         frames = frames or (1, 40)
         options = api.PlanOptions(grasp=grasp, friction=friction, keep=max(task.get("candidates", 1), 1),
                                   seed=task.get("seed", 0))
-        result = api.calculate(hand, target, options)
+        result = api.calculate(hand, target, options, wrist=wrist)
         if result.valid:
             api.animate(hand, frames[0], frames[1])
         bodies, poses = records.plan_records(hand, target, result, options.keep), result.candidates
@@ -148,7 +148,8 @@ def grasp_one(path, grasp, task, outputs):
     try:
         hand = _hand_for(target)
         bpy.context.scene.handshape.target = target
-        bodies = _grasp(hand, target, grasp, task)
+        base["wrist_mode"] = task.get("wrist") or ("KEEP" if characters.is_character(hand) else "MOVE")
+        bodies = _grasp(hand, target, grasp, task, base["wrist_mode"])
     except api.HandshapeError as exc:
         bodies = [{"rank": 1, "valid": False, "reason": str(exc)}]
     times["plan"] = time.perf_counter() - start

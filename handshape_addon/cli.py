@@ -27,6 +27,7 @@ from . import meter, pool
 GRASP_TYPES = ("PINCH", "TRIPOD", "FIVE_FINGER", "LATERAL", "WRAP")  # solver.precision.GRASPS and the wrap
 MESH_SUFFIXES = (".obj", ".stl", ".ply", ".glb", ".gltf")  # batch.IMPORTERS
 UNITS = {"mm": 0.001, "cm": 0.01, "m": 1.0}
+WRIST_MODES = ("MOVE", "KEEP")  # api's wrist: the parent process imports no bpy, so not from there
 
 
 def grasp_types(text):
@@ -60,6 +61,9 @@ def parser():
     g.add_argument("--type", default=("PINCH",), type=grasp_types,
                    help="grasp types, comma-separated: a line per object and type (default PINCH)")
     g.add_argument("--friction", type=float, default=0.5)
+    g.add_argument("--wrist", choices=WRIST_MODES,
+                   help="MOVE places the hand for the grasp (a Handshape hand's default; a character's through its "
+                        "IK hand control), KEEP closes only the digits from where the hand is (a character's default)")
     g.add_argument("--frames", type=int, nargs=2, default=None, metavar=("START", "END"),
                    help="frame range of the keys (default 1 40; 1 60 for WRAP)")
     g.add_argument("--fit", type=fit_range, help="scale each object so its largest side is this size (8cm), "
@@ -108,7 +112,8 @@ def tasks_of(args, source, done=frozenset()):
         if types:
             tasks.append({"input": str(path), "object": args.object, "types": types, "friction": args.friction,
                           "frames": args.frames, "fit": args.fit, "seed": args.seed, "candidates": args.candidates,
-                          "physics": args.physics, "timeout": args.timeout, "outputs": _outputs(args, path, folder)})
+                          "wrist": args.wrist, "physics": args.physics, "timeout": args.timeout,
+                          "outputs": _outputs(args, path, folder)})
     return tasks
 
 

@@ -76,7 +76,7 @@ def plan_records(hand, target, result, keep):
             "penetration": m.get("max_penetration"), "force_closure": m.get("force_closure"), "metrics": m,
             "angles": _angles(cand.angles), "wrist": _rows(to_object @ Matrix(cand.wrist.tolist())),
             "contacts": [dict(_contact(to_object, c.segment, c.point, c.normal, c.gap), digit=c.digit)
-                         for c in cand.contacts]})
+                         for c in cand.contacts], "notes": list(result.notes)})
     return bodies
 
 
@@ -120,7 +120,8 @@ def wrap_record(hand, target, result):
             "penetration": float(result.max_penetration),
             "metrics": {"contact_ratio": float(result.contact_ratio), "max_penetration": float(result.max_penetration)},
             "angles": _angles(result.angles), "wrist": _rows(to_object @ Matrix(result.wrist.tolist())),
-            "contacts": _wrap_contacts(hand, target, result, to_object), "warnings": list(result.warnings)}
+            "contacts": _wrap_contacts(hand, target, result, to_object), "warnings": list(result.warnings),
+            "notes": list(result.notes)}
 
 
 def hold_fields(result):

@@ -3,13 +3,15 @@ places the hand (the wrap's palm approaches the object), the rig's IK hand contr
 (Rigify hand_ik), keyed with the FK finger controls; the FK arm is left as it is. Checked on the
 character: its DEF bones against the solver's capsules and the cylinder.
 """
+import json
+
 import bpy
 import numpy as np
 import pytest
 from mathutils import Vector
 
 from blender_helpers import full_state, state_diff
-from handshape_addon import api, characters
+from handshape_addon import api, characters, cli
 from handshape_addon.errors import HandshapeError
 from handshape_addon.solver.kinematics import SEGMENTS
 from handshape_addon.solver.wrap import placed_capsules
@@ -85,6 +87,32 @@ def test_rigify_calculate_moves_the_hand_by_its_ik_control(rig, grasp, side):
     bpy.context.scene.frame_set(1)
     bpy.context.scene.frame_set(4)  # the keys hold the grasp at its frame
     assert_on_the_cylinder(rig, crig, rig.handshape.candidates[0], centre, axis, WIDE)
+
+
+def test_the_command_line_keeps_a_characters_wrist_unless_told_to_move_it(rig, tmp_path):
+    bend_arm(rig, "RIGHT")
+    crig, target, _, _ = cylinder_between_thumb_and_index(rig, "RIGHT", away=0.12, radius=WIDE)
+    kept = crig.wrist(rig)
+    source = tmp_path / "character.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(source), copy=True)
+
+    def batch(*wrist):
+        out = tmp_path / f"out{'_'.join(wrist)}.json"
+        cli.command(["grasp", "--input", str(source), "--type", "PINCH,WRAP", "--json", str(out), *wrist])
+        return {line["grasp"]: line for line in map(json.loads, out.read_text().splitlines())}
+
+    # Out of the digits' reach from where the hand is: the default (KEEP) says so.
+    lines = batch()
+    assert {line["wrist_mode"] for line in lines.values()} == {"KEEP"}, lines
+    assert not lines["PINCH"]["valid"] and not lines["WRAP"]["valid"]
+    assert "from the nearest fingertip" in lines["WRAP"]["reason"], lines["WRAP"]
+    # --wrist MOVE places the hand through hand_ik.R: both grasp it, the bent arm unstretched.
+    lines = batch("--wrist", "MOVE")
+    for grasp, line in lines.items():
+        assert line["valid"] and line["wrist_mode"] == "MOVE" and line["notes"] == [], (grasp, line)
+        to_object = np.linalg.inv(np.array(target.matrix_world))
+        moved = np.linalg.norm(np.array(line["wrist"])[:3, 3] - (to_object @ kept)[:3, 3])
+        assert moved > 0.05, (grasp, moved)  # the hand went to the object: it was 12 cm out of reach
 
 
 def test_a_wrist_beyond_the_arm_says_the_arm_stretches(rig):
