@@ -36,6 +36,12 @@ def cylinder_between_thumb_and_index(rig, side, away=0.0, radius=RADIUS):
     """A cylinder centred between the thumb and index tips of the relaxed preshape from where the
     hand is, its axis square to the line between them and to the palm normal; `away` moves it
     that far along the palm normal, out of reach."""
+    return object_between_thumb_and_index(rig, side, away, "CYLINDER", (2 * radius, 2 * radius, HEIGHT))
+
+
+def object_between_thumb_and_index(rig, side, away, shape, dimensions):
+    """(character rig, object, its centre, its z axis) of an Add Object primitive placed as
+    cylinder_between_thumb_and_index places its cylinder."""
     api.use_character(rig.name, side)
     crig = characters.character_rig(rig)
     wrist = crig.wrist(rig)
@@ -45,8 +51,8 @@ def cylinder_between_thumb_and_index(rig, side, away=0.0, radius=RADIUS):
     axis = normalize(np.cross(line, wrist[:3, 1]))
     centre = (thumb + index) / 2 + away * wrist[:3, 1]
     turn = Matrix(np.column_stack([line, np.cross(axis, line), axis]).tolist()).to_euler()
-    target = api.add_object(shape="CYLINDER", dimensions=(2 * radius, 2 * radius, HEIGHT), location=tuple(centre),
-                            rotation=tuple(turn), name=f"Cylinder {side}")
+    target = api.add_object(shape=shape, dimensions=dimensions, location=tuple(centre), rotation=tuple(turn),
+                            name=f"{shape.title()} {side}")
     return crig, target, centre, axis
 
 

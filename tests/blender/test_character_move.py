@@ -23,9 +23,8 @@ from test_character_wrap import cylinder_gap, cylinder_in_palm, def_capsules, ke
 rig = test_character_wrap.rig  # the fixture: a Rigify generated rig
 
 ARM_FK = ("upper_arm_fk", "forearm_fk", "hand_fk")
-# The Rigify hand's planner library starts at 5.2 cm for a pinch (its thumb turns about its own
-# metacarpal's head, nearer the wrist and more palmar than the base our thumb's axes were
-# fitted at): a cylinder it can take with a moved wrist.
+# The radius of a cylinder the Rigify hand takes with a moved wrist, 7 cm across: its pinch
+# library squarely faces widths from 5.2 cm (test_character_matrix takes thinner ones).
 WIDE = 0.035
 
 

@@ -14,7 +14,7 @@ from ..kinematics import forward_kinematics, segment_radius
 from ..model import DOF_INDEX, DOF_NAMES, FINGERS, HandModel
 from ..tolerances import OPPOSITION_CAP
 from . import library_cache
-from .contacts import GRASPS, LATERAL_S, PAD_S, contact_frames, contact_segment, to_right
+from .contacts import GRASPS, LATERAL_S, PAD_S, THUMB_TILTS, contact_frames, contact_segment, to_right
 
 FINGER_GRID = {"mcp": np.linspace(-10, 90, 11), "pip": np.linspace(0, 110, 12)}
 LIBRARY_WIDTHS = np.arange(0.004, 0.16, 0.002)
@@ -32,6 +32,11 @@ THIN_OPPOSITION = {"LATERAL": OPPOSITION_CAP}
 # proximal clear by a millimetre more (a thin plate's or a gear's face, faceted hulls).
 LATERAL_PITCH = math.radians(2.0)
 LATERAL_KINDS = ((0.0, 0.5), (LATERAL_PITCH, LATERAL_S[1]), (math.radians(5.0), 1.0))
+# The grasps whose library takes the thumb turned in its flexion plane below the widths its pad
+# faces squarely (_library): pens and pencils across for ours (from 0.6 cm), what is under
+# 5.2 cm for Rigify's. Not five fingers: their four pads crowd around what is thinner
+# (five-finger grasps of 0.6-1.4 cm balls from such poses all failed validation).
+TILTED_THIN = ("PINCH", "TRIPOD")
 CONE_ANGLES = np.radians([0.0, 6.0, 12.0])
 CONE_AZIMUTHS = np.radians(np.arange(0, 360, 45))
 # Fingers beyond the index flex a little more than it, as they do in a natural reach
@@ -56,9 +61,10 @@ _LIBRARY_CACHE: dict = {}
 
 def square_width(model: HandModel, grasp: str):
     """The smallest width (metres) at which the library's thumb faces the virtual finger
-    squarely (within LIBRARY_OPPOSITION); thinner ones are taken obliquely (THIN_OPPOSITION)."""
-    lib = opposition_library(model, grasp)
-    return float(lib["width"][lib["error"] <= LIBRARY_OPPOSITION].min())
+    squarely (within LIBRARY_OPPOSITION) and untilted; thinner ones are taken with the thumb
+    turned in its plane (TILTED_THIN) or obliquely (THIN_OPPOSITION), and their opposition
+    pairs come after the others (pairs.opposition_pairs)."""
+    return float(opposition_library(model, grasp)["square_min"])
 
 
 def aperture_limits(model: HandModel, grasp: str):
@@ -122,6 +128,7 @@ def _merged(libs):
                               zip(parts, rows, np.concatenate([offsets, offsets]))])
            for k in ("q", "thumb_contact", "vf", "axis", "align", "width", "error", "variant", "lead")}
     out["square"] = sum(lib["square"] for lib in libs)
+    out["square_min"] = min(lib["square_min"] for lib in libs)
     out["widest"] = np.concatenate([lib["widest"] for lib in libs])
     return out
 
@@ -163,19 +170,29 @@ def _library(model, grasp, s_mid, pitch):
     desired = to_right(model, np.broadcast_to(-dirs[:, None], target.shape))
     best_err = np.full(target.shape[:-1], np.inf)
     best_angles = np.zeros(target.shape[:-1] + (5,))
-    for s in PAD_S:
-        angles, reach, within, err = thumb_ik(model, target, desired, s)
-        err = np.where(reach & within, np.maximum(err, tilt[:, None]), np.inf)
-        better = err < best_err
-        best_err = np.where(better, err, best_err)
-        best_angles = np.where(better[..., None], angles, best_angles)
+    _fit_thumb(model, target, desired, tilt, best_err, best_angles, (0.0,))
+    squarely = (best_err <= LIBRARY_OPPOSITION).any(axis=(0, 2))
+    if not squarely.any():
+        raise PlanningError(f"the hand model {model.source} has no pose where the thumb opposes the "
+                            f"{'index side' if grasp == 'LATERAL' else 'finger pads'}")
+    square_min = widths[squarely][0]
+    if grasp in TILTED_THIN:
+        # Below the widths its pad faces squarely, the thumb would need its IP joint to
+        # hyperextend (on Rigify's hand, whose thumb turns about its metacarpal's head nearer
+        # the wrist and more palmar than ours, below 5.2 cm): it faces them turned in its
+        # flexion plane, as the refine's thumb IK turns it. Only there, so the square widths
+        # keep their poses; and their pairs and templates come after the square ones.
+        thin = widths < square_min
+        err_thin, angles_thin = best_err[:, thin], best_angles[:, thin]
+        turned = THUMB_TILTS[(THUMB_TILTS != 0.0) & (np.abs(THUMB_TILTS) <= LIBRARY_OPPOSITION)]
+        _fit_thumb(model, target[:, thin], desired[:, thin], tilt, err_thin, angles_thin, turned)
+        best_err[:, thin], best_angles[:, thin] = err_thin, angles_thin
     d_best = np.argmin(best_err, axis=2)                                # (F, W)
     take = lambda a: np.take_along_axis(a, d_best[..., None, None] if a.ndim == 4 else d_best[..., None], 2)[:, :, 0]  # noqa: E731
     err = take(best_err)
-    square = err <= LIBRARY_OPPOSITION
-    if not square.any():
-        raise PlanningError(f"the hand model {model.source} has no pose where the thumb opposes the "
-                            f"{'index side' if grasp == 'LATERAL' else 'finger pads'}")
+    # The thumb turned below its square widths is taken as the oblique thin poses are: after the
+    # square ones, where none of those is near (templates).
+    square = (err <= LIBRARY_OPPOSITION) & (widths >= square_min)
     thinner = widths < widths[np.nonzero(square)[1].min()]
     # The square poses first, the oblique thin ones after them (templates picks among each apart).
     fi, wi = (np.concatenate(a) for a in zip(np.nonzero(square), np.nonzero(
@@ -187,8 +204,21 @@ def _library(model, grasp, s_mid, pitch):
     align = _alignment(pose, fi, direction, vf_out, int(square.sum()), pitch)
     return {"q": q, "thumb_contact": take(contact)[fi, wi], "vf": vf[fi], "axis": -direction, "align": align,
             "width": widths[wi], "error": err[fi, wi], "variant": variant[fi], "square": int(square.sum()),
-            "lead": np.full(len(fi), s_mid),
+            "lead": np.full(len(fi), s_mid), "square_min": square_min,
             "widest": model.hand_length * np.array([a.get("widest", np.inf) for a in TEMPLATE_ABDUCTION[grasp]])}
+
+
+def _fit_thumb(model, target, desired, tilt, best_err, best_angles, thumb_tilts):
+    """Keep in `best_err` and `best_angles` (updated in place) the thumb IK solution of least
+    pad error over the pad fractions and `thumb_tilts`, each no better than its direction's
+    `tilt` off the virtual finger's normal."""
+    for s in PAD_S:
+        for thumb_tilt in thumb_tilts:
+            angles, reach, within, err = thumb_ik(model, target, desired, s, thumb_tilt)
+            err = np.where(reach & within, np.maximum(err, tilt[:, None]), np.inf)
+            better = err < best_err
+            best_err[better] = err[better]
+            best_angles[better] = angles[better]
 
 
 def _alignment(pose, fi, direction, vf_out, n_square, pitch):

@@ -96,3 +96,16 @@ def test_polish_finds_what_the_search_misses():
     assert result.valid, result.reason
     heads, tails, radii = world_capsules(model, result.best)
     assert sampled_gaps(surface, heads, tails, radii).min() >= -PENETRATION_TOL - 1e-4
+
+
+@pytest.mark.parametrize("grasp", ["PINCH", "TRIPOD"])
+def test_a_pencil_is_pinched_across(grasp):
+    # 7 mm across, thinner than the widths the thumb faces squarely: its pad turned in its plane.
+    radius, length = 0.0035, 0.15
+    result = precision.plan(load_model(), Cylinder([0.3, 0.05, 0.0], np.eye(3), radius, length),
+                            precision.PlanOptions(grasp, seed=0))
+    assert result.valid, result.reason
+    points = np.array([c.point for c in result.best.contacts])
+    np.testing.assert_allclose(np.hypot(points[:, 0] - 0.3, points[:, 1] - 0.05), radius, atol=1e-6)  # on its side
+    chord = points[0] - points[1:].mean(axis=0)
+    assert np.linalg.norm(chord[:2]) > 1.8 * radius and abs(chord[2]) < 0.005  # across it, not along

@@ -7,8 +7,8 @@ import pytest
 from handshape_addon.solver import forward_kinematics, load_model
 from handshape_addon.solver.precision import GRASPS, aperture_limits
 from handshape_addon.solver.precision.contacts import contact_frames
-from handshape_addon.solver.precision.templates import (LIBRARY_OPPOSITION, THIN_OPPOSITION, opposition_library,
-                                                        square_width, templates)
+from handshape_addon.solver.precision.templates import (LIBRARY_OPPOSITION, THIN_OPPOSITION, forget_libraries,
+                                                        opposition_library, square_width, templates)
 
 
 @pytest.mark.parametrize("side", ["RIGHT", "LEFT"])
@@ -48,8 +48,9 @@ def test_a_key_pinch_takes_thin_objects_obliquely():
     model = load_model()
     lo, _ = aperture_limits(model, "LATERAL")
     assert lo <= 0.004 < square_width(model, "LATERAL")
-    for grasp in ("PINCH", "TRIPOD", "FIVE_FINGER"):
-        assert aperture_limits(model, grasp)[0] == square_width(model, grasp)
+    assert aperture_limits(model, "FIVE_FINGER")[0] == square_width(model, "FIVE_FINGER")
+    for grasp in ("PINCH", "TRIPOD"):  # the thumb turned in its plane below its square widths
+        assert aperture_limits(model, grasp)[0] < square_width(model, grasp)
 
 
 def test_oblique_templates_only_where_no_square_one_is_near():
@@ -82,3 +83,54 @@ def test_templates_with_fewer_thin_poses_than_picks(monkeypatch):
     assert 1 <= len(picked) <= 2 * len(np.unique(lib["variant"]))
     assert all(np.flatnonzero((lib["q"] == q).all(axis=1))[0] >= square for q in picked)
     assert tpl["ok"][1].any()
+
+
+def rigify_hand():
+    from character_armatures import RIGIFY_METARIG, armature
+    from handshape_addon.solver.character import recognise
+    from handshape_addon.solver.character_hand import character_model
+    from handshape_addon.solver.character_model import measure
+    from handshape_addon.solver.character_skin import scaled_radii
+
+    measurement = measure(recognise(armature(RIGIFY_METARIG, "RIGHT"), "RIGHT"))
+    return character_model(measurement, scaled_radii(measurement))
+
+
+def libraries(model, grasps, monkeypatch):
+    """{grasp: (library, the library with the thumb never turned in its plane)}."""
+    forget_libraries()
+    turned = {g: opposition_library(model, g) for g in grasps}
+    forget_libraries()
+    with monkeypatch.context() as m:
+        m.setattr("handshape_addon.solver.precision.templates.TILTED_THIN", ())
+        untilted = {g: opposition_library(model, g) for g in grasps}
+    forget_libraries()
+    return {g: (turned[g], untilted[g]) for g in grasps}
+
+
+@pytest.mark.parametrize("hand", ["ours", "rigify"])
+def test_a_thumb_that_faces_thin_widths_only_turned_takes_them_turned(hand, monkeypatch):
+    # Rigify's thumb turns about its metacarpal's head, nearer the wrist and more palmar than
+    # ours: untilted in its flexion plane its pad faces the finger pads squarely only from 5 cm
+    # (the IP joint would have to hyperextend); ours from 1.8 cm. Turned by 10 degrees, within
+    # the friction cone, each faces thinner ones, and the library takes those below its square
+    # widths only; their pairs come after the square ones (square_width).
+    model = load_model() if hand == "ours" else rigify_hand()
+    for grasp, (lib, untilted) in libraries(model, ("PINCH", "TRIPOD", "FIVE_FINGER"), monkeypatch).items():
+        square_min = untilted["width"].min()
+        kept = lib["width"] >= square_min
+        np.testing.assert_array_equal(lib["q"][kept], untilted["q"])  # the square widths as they were
+        assert model.within_limits(lib["q"]).all() and np.all(lib["error"] <= LIBRARY_OPPOSITION)
+        if grasp == "FIVE_FINGER":  # four pads crowd around thinner objects: not extended
+            assert kept.all(), grasp
+            continue
+        thin = lib["width"][~kept]
+        assert len(thin) and thin.min() <= square_min - 0.005, (grasp, square_min, thin.min())
+        assert square_width(model, grasp) == square_min
+        # A thin pose's thumb pad faces along the opposition axis as the square ones do.
+        pose = forward_kinematics(model, lib["q"][~kept])
+        _, thumb_out = contact_frames(model, grasp, pose, "thumb", 0.5)
+        angle = np.degrees(np.arccos(np.clip(np.einsum("ni,ni->n", thumb_out, lib["axis"][~kept]), -1, 1)))
+        assert np.all(angle <= math.degrees(LIBRARY_OPPOSITION) + 45.0)
+    if hand == "rigify":
+        assert aperture_limits(model, "PINCH")[0] <= 0.037 and aperture_limits(model, "TRIPOD")[0] <= 0.041
