@@ -175,25 +175,24 @@ def _library(model, grasp, s_mid, pitch):
     if not squarely.any():
         raise PlanningError(f"the hand model {model.source} has no pose where the thumb opposes the "
                             f"{'index side' if grasp == 'LATERAL' else 'finger pads'}")
-    square_min = widths[squarely][0]
+    first_square = int(np.argmax(squarely))
+    square_min = widths[first_square]
     if grasp in TILTED_THIN:
         # Below the widths its pad faces squarely, the thumb would need its IP joint to
         # hyperextend (on Rigify's hand, whose thumb turns about its metacarpal's head nearer
         # the wrist and more palmar than ours, below 5.2 cm): it faces them turned in its
         # flexion plane, as the refine's thumb IK turns it. Only there, so the square widths
         # keep their poses; and their pairs and templates come after the square ones.
-        thin = widths < square_min
-        err_thin, angles_thin = best_err[:, thin], best_angles[:, thin]
         turned = THUMB_TILTS[(THUMB_TILTS != 0.0) & (np.abs(THUMB_TILTS) <= LIBRARY_OPPOSITION)]
-        _fit_thumb(model, target[:, thin], desired[:, thin], tilt, err_thin, angles_thin, turned)
-        best_err[:, thin], best_angles[:, thin] = err_thin, angles_thin
+        thin = slice(first_square)  # the widths ascend: views, updated in place
+        _fit_thumb(model, target[:, thin], desired[:, thin], tilt, best_err[:, thin], best_angles[:, thin], turned)
     d_best = np.argmin(best_err, axis=2)                                # (F, W)
     take = lambda a: np.take_along_axis(a, d_best[..., None, None] if a.ndim == 4 else d_best[..., None], 2)[:, :, 0]  # noqa: E731
     err = take(best_err)
     # The thumb turned below its square widths is taken as the oblique thin poses are: after the
     # square ones, where none of those is near (templates).
     square = (err <= LIBRARY_OPPOSITION) & (widths >= square_min)
-    thinner = widths < widths[np.nonzero(square)[1].min()]
+    thinner = widths < square_min
     # The square poses first, the oblique thin ones after them (templates picks among each apart).
     fi, wi = (np.concatenate(a) for a in zip(np.nonzero(square), np.nonzero(
         thinner & (err <= THIN_OPPOSITION.get(grasp, LIBRARY_OPPOSITION)))))
