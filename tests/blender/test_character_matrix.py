@@ -11,8 +11,7 @@ import pytest
 from mathutils.bvhtree import BVHTree
 
 from handshape_addon import api
-from handshape_addon.solver.kinematics import SEGMENTS
-from handshape_addon.solver.wrap import placed_capsules
+from handshape_addon.solver.kinematics import segment_radius
 
 import test_character_wrap
 from test_character_calculate import FK, object_between_thumb_and_index
@@ -62,9 +61,8 @@ def skin_gaps(mesh, head, tail, radius):
 
 def measured(rig, crig, mesh):
     """{segment: least skin gap} of every posed DEF bone of the hand."""
-    radii = placed_capsules(crig.model, np.zeros(len(crig.model.limits)), np.eye(4))[2]
     bones = def_capsules(rig, crig)
-    return {s: float(skin_gaps(mesh, *bones[s], radii[SEGMENTS.index(s)]).min()) for s in bones}
+    return {s: float(skin_gaps(mesh, *bones[s], segment_radius(crig.model, s)).min()) for s in bones}
 
 
 def rest(rig, channels):
