@@ -23,11 +23,11 @@ import bpy
 import numpy as np
 from mathutils import Matrix
 
-from . import grip
+from . import grip, skin_fit
 from .blender import keys, results, transaction
 from .blender import target as targets
 from .blender.bvh import BVHOverlapQuery
-from .blender.character import posed_world, rest_bones, rest_world, rotation_channel, skin_samples, turn_bones
+from .blender.character import posed_world, rest_bones, rest_skin, rest_world, rotation_channel, turn_bones
 from .character_wrist import check_movable, follow_wrist, frame_offset, key_wrist_path, reach_order, stretch_note
 from .errors import HandshapeError, kind_phrase, linked_message, object_mode_message
 from .solver import SIDES, animation, precision, progress
@@ -106,7 +106,7 @@ def _measured(context, armature_name, side, what):
         measurement = measure(found)
     except CharacterError as exc:
         raise HandshapeError(f"Armature '{obj.name}': {exc}") from None
-    points, weights = skin_samples(obj, {j.bone for j in measurement.joints.values()}, context.scene)
+    points, weights = rest_skin(obj, {j.bone for j in measurement.joints.values()}, context.scene)
     return (found, measurement, *skin_radii(measurement, points, weights))
 
 
@@ -202,35 +202,45 @@ def wrap_steps(hand, target, wrist, direction, step_degrees, frame_start, frame_
     """api.wrap_steps for a character's hand, in world space. KEEP (the default) closes the digits
     from where the animator put the hand; MOVE is Handshape's hand's wrap (the palm approaches
     along its normal, or `direction`, from the side the hand is on, then the digits close from
-    the open hand), the hand keyed along the approach through the rig's IK hand control."""
+    the open hand), the hand keyed along the approach through the rig's IK hand control. Where the
+    hand deforms a mesh, the wrap is measured on that skin and fitted to it (skin_fit.py)."""
     rig, start, current = _posed_rig(hand, target, context, "Wrap")
     if wrist == "MOVE":
         check_movable(hand, rig.found, "Wrap")
     yield 0.0, "reading the target"
+
+    def solve(model):
+        query = BVHOverlapQuery(surface, verts, tris, model)
+        # A moved hand faces the object from where it is, its fingers the way they point now.
+        return wrap_solver.wrap_steps(model, surface, query, direction, step_degrees, start[:3, 3], start[:3, 0]) \
+            if wrist == "MOVE" else wrap_kept_steps(model, surface, query, start, step_degrees, current)
     try:
         surface, (verts, tris) = yield from progress.scaled(targets.surface_steps(
             hand, target, with_mesh=True, check_size=lambda extents: wrap_solver.check_size(rig.model, extents),
             space=np.eye(4)), 0.0, 0.3)
         yield 0.3, "building the contact test"
-        query = BVHOverlapQuery(surface, verts, tris, rig.model)
-        # A moved hand faces the object from where it is, its fingers the way they point now.
-        solve = wrap_solver.wrap_steps(rig.model, surface, query, direction, step_degrees, start[:3, 3],
-                                       start[:3, 0]) if wrist == "MOVE" else \
-            wrap_kept_steps(rig.model, surface, query, start, step_degrees, current)
-        result = yield from progress.scaled(solve, 0.35, 1.0)
+        result = yield from progress.scaled(solve(rig.model), 0.35, 0.95)
     except WrapError as exc:
         raise HandshapeError(f"Cannot wrap '{target.name}' with '{hand.name}': {exc}") from None
-    schedule = animation.wrap_keys(rig.model, result, frame_start, frame_end)
     with transaction.hand_write(hand, "Wrap", context):
-        stretch = key_wrist_path(hand, rig, schedule, frame_start, frame_end, context) if wrist == "MOVE" else 0.0
-        # The digits are keyed relative to the hand as it is placed (the approach only translates it).
-        now = rig.wrist(hand)
-        key_schedule(hand, rig, [replace(k, wrist=now) for k in schedule], frame_start, frame_end)
-        _store_wrap(hand, target, result, rig)
-        context.scene.frame_set(frame_end)
+        rig, result, stretch = yield from skin_fit.fit_to_skin(
+            hand, target, surface, rig, result, lambda r: solve(r.model),
+            lambda r, w: _key_wrap(hand, target, r, w, wrist, (frame_start, frame_end), context), "WRAP", context)
     note = stretch_note(stretch)
     result.notes += [note] if note else []
     return result
+
+
+def _key_wrap(hand, target, rig, result, wrist, frames, context):
+    """Key a wrap's approach (MOVE) and closing, and store it; returns the arm's stretch."""
+    schedule = animation.wrap_keys(rig.model, result, *frames)
+    stretch = key_wrist_path(hand, rig, schedule, *frames, context) if wrist == "MOVE" else 0.0
+    # The digits are keyed relative to the hand as it is placed (the approach only translates it).
+    now = rig.wrist(hand)
+    key_schedule(hand, rig, [replace(k, wrist=now) for k in schedule], *frames)
+    _store_wrap(hand, target, result, rig)
+    context.scene.frame_set(frames[1])
+    return stretch
 
 
 def _checked_rig(hand, target, context, what):
@@ -253,9 +263,10 @@ def _posed_rig(hand, target, context, what):
 
 
 def _character_plan(hand, target, options, wrist, context):
-    """A solve returning (CharacterRig, PlanResult): the precision plan of a character's hand in
-    world space: KEEP (the default) moves only its digits from where they are, MOVE places the
-    hand too (through its IK hand control, see character_wrist.py)."""
+    """A solve returning (CharacterRig, PlanResult, replan): the precision plan of a character's
+    hand in world space: KEEP (the default) moves only its digits from where they are, MOVE
+    places the hand too (through its IK hand control, see character_wrist.py). `replan(rig)` is
+    the same plan's solve with another model of the same hand (skin_contact's radii)."""
     rig, start, current = _posed_rig(hand, target, context, "Calculate")
     if wrist == "MOVE":
         check_movable(hand, rig.found, "Calculate")
@@ -264,27 +275,36 @@ def _character_plan(hand, target, options, wrist, context):
         surface = yield from progress.scaled(targets.surface_steps(
             hand, target, check_size=lambda extents: precision.check_size(rig.model, options.grasp, extents),
             space=np.eye(4)), 0.0, 0.3)
-        if wrist == "MOVE":
-            # More candidates than kept: the arm may not reach the best ones (reach_order).
-            def solve(o):
-                return precision.plan_steps(rig.model, surface, replace(o, keep=MOVE_CHOICE * o.keep))
-        else:
-            def solve(o):
-                return plan_kept_steps(rig.model, surface, o, start, current)
-        result = yield from progress.scaled(grip.ranked_steps(hand, target, rig.model, options, solve, space=np.eye(4)),
-                                            0.3, 0.95 if wrist == "MOVE" else 1.0)
+
+        def replan(rig):
+            return _solve(hand, target, rig, surface, options, wrist, start, current, context)
+        result = yield from progress.scaled(replan(rig), 0.3, 1.0)
     except PlanningError as exc:
         raise HandshapeError(f"Cannot grasp '{target.name}' with '{hand.name}': {exc}") from None
+    return rig, result, replan, surface
+
+
+def _solve(hand, target, rig, surface, options, wrist, start, current, context):
+    """The plan of `_character_plan` on `rig`'s model, ranked; a solve of steps."""
+    if wrist == "MOVE":
+        # More candidates than kept: the arm may not reach the best ones (reach_order).
+        def solve(o):
+            return precision.plan_steps(rig.model, surface, replace(o, keep=MOVE_CHOICE * o.keep))
+    else:
+        def solve(o):
+            return plan_kept_steps(rig.model, surface, o, start, current)
+    result = yield from progress.scaled(grip.ranked_steps(hand, target, rig.model, options, solve, space=np.eye(4)),
+                                        0.0, 0.95 if wrist == "MOVE" else 1.0)
     if wrist == "MOVE":
         yield 0.95, "reaching with the arm"
         with transaction.hand_write(hand, "Calculate", context):  # the trials move the IK control and put it back
             result.candidates = reach_order(hand, rig, result.candidates, context)[:options.keep]
-    return rig, result
+    return result
 
 
 def plan_steps(hand, target, options, wrist, context):
     """api.plan_steps for a character's hand; poses and points are in world space."""
-    _, result = yield from _character_plan(hand, target, options, wrist, context)
+    _, result, _, _ = yield from _character_plan(hand, target, options, wrist, context)
     return result
 
 
@@ -302,14 +322,18 @@ def _pose_candidate(hand, rig, angles, wrist, context):
 
 def calculate_steps(hand, target, options, wrist, context):
     """api.calculate_steps for a character's hand: the candidates stored on it (contacts named
-    by its deforming bones), the best posed and keyed; nothing changes when none is valid."""
-    rig, result = yield from _character_plan(hand, target, options, wrist, context)
+    by its deforming bones), the best posed and keyed; nothing changes when none is valid.
+    Where the hand deforms a mesh, the posed grasp is measured on that skin and fitted to it (skin_fit.py)."""
+    rig, result, replan, surface = yield from _character_plan(hand, target, options, wrist, context)
     if not result.valid:
         return result  # the previous grasp stays stored and posed
     with transaction.hand_write(hand, "Calculate", context):
+        rig, result, stretch = yield from skin_fit.fit_to_skin(
+            hand, target, surface, rig, result, replan,
+            lambda r, p: _pose_candidate(hand, r, p.best.angles, p.best.wrist, context), "PRECISION", context)
         results.store_plan(hand, target, result, to_world=Matrix.Identity(4),
                            bone_name=lambda segment: rig.found.measured[segment])
-        note = stretch_note(_pose_candidate(hand, rig, result.best.angles, result.best.wrist, context))
+    note = stretch_note(stretch)
     result.notes += [note] if note else []
     return result
 
@@ -320,6 +344,14 @@ def show_candidate(hand, candidate, context):
     context.view_layer.update()
     with transaction.hand_write(hand, "Show Candidate", context):
         _pose_candidate(hand, rig, candidate.angles, np.array(candidate.wrist).reshape(4, 4), context)
+        target = bpy.data.objects.get(hand.handshape.result_target)
+        if target is not None and target.type == "MESH":
+            segment_of = {bone: s for s, bone in rig.found.measured.items()}
+            found = skin_fit.measure(hand, rig, target, targets.surface_for(hand, target, space=np.eye(4)),
+                                     [segment_of[c.segment] for c in candidate.contacts if c.segment in segment_of],
+                                     context)
+            if found is not None:
+                candidate.skin_gap, candidate.skin_penetration = found.worst_gap, found.deepest
 
 
 # A hand bone this far (metres; and in rotation-matrix entries) from where a grasp was planned no

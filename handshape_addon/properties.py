@@ -144,6 +144,12 @@ class HandshapeCandidate(bpy.types.PropertyGroup):
     thumb_opposition: FloatProperty(name="Thumb Opposition", description="Degrees")
     finger_opposition: FloatProperty(name="Finger Opposition", description="Degrees")
     thesis_error: FloatProperty(name="Thesis Opposition Error", description="Millimetres (thesis 4.3)")
+    skin_gap: FloatProperty(name="Skin Gap", unit="LENGTH", default=float("nan"),
+                            description="A character's hand: how far the skin of its mesh is from the object at the "
+                                        "contact furthest off (negative: in it); nan when not measured")
+    skin_penetration: FloatProperty(name="Skin Penetration", unit="LENGTH", default=float("nan"),
+                                    description="A character's hand: how far the skin of its mesh sinks into the "
+                                                "object; nan when not measured")
     contacts: CollectionProperty(type=HandshapeContact)
     hold: PointerProperty(type=HandshapeHold)
 

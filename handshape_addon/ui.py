@@ -163,6 +163,8 @@ class HANDSHAPE_PT_results(HandshapePanel, bpy.types.Panel):
         col.label(text=f"epsilon, hard contacts {cand.epsilon_hard:.3f}")
         col.label(text=f"force closure {'yes' if cand.force_closure else 'no'}   antipodal {cand.antipodal}")
         col.label(text=f"gap {cand.max_gap * 1000:.2f} mm   penetration {cand.max_penetration * 1000:.2f} mm")
+        if not math.isnan(cand.skin_gap):
+            col.label(text=f"skin: gap {cand.skin_gap * 1000:.2f} mm   in {cand.skin_penetration * 1000:.2f} mm")
         col.label(text=f"opposition {max(cand.thumb_opposition, cand.finger_opposition):.1f} deg")
         col.label(text=f"thesis error {cand.thesis_error:.1f} mm")
         wrist = cand.wrist

@@ -46,19 +46,21 @@ def deformed_meshes(armature, scene):
         m.type == "ARMATURE" and m.object == armature and m.show_viewport for m in o.modifiers)]
 
 
-def _vertex_weights(obj, bones):
-    """{bone: (n,) weights} of an object's vertex groups named as `bones`."""
+def _vertex_weights(obj, bones, mesh=None):
+    """{bone: (n,) weights} of an object's vertex groups named as `bones`, on its own mesh or
+    on `mesh` (its evaluated mesh: modifiers carry the groups through)."""
+    mesh = obj.data if mesh is None else mesh
     groups = {g.index: g.name for g in obj.vertex_groups if g.name in bones}
-    weights = {name: np.zeros(len(obj.data.vertices)) for name in groups.values()}
+    weights = {name: np.zeros(len(mesh.vertices)) for name in groups.values()}
     if groups:
-        for vertex in obj.data.vertices:
+        for vertex in mesh.vertices:
             for g in vertex.groups:
                 if g.group in groups:
                     weights[groups[g.group]][vertex.index] = g.weight
     return weights
 
 
-def skin_samples(armature, bones, scene):
+def rest_skin(armature, bones, scene):
     """(points (n, 3), {bone: weights (n,)}) of the vertices of the meshes `armature` deforms,
     for the vertex groups of `bones`, in world space as bound (the meshes' own vertices, before
     their modifiers: the skin in the armature's rest pose). (None, {}) when it deforms none."""
@@ -74,6 +76,32 @@ def skin_samples(armature, bones, scene):
     names = set().union(*(weights for _, weights in parts))
     return np.vstack([p for p, _ in parts]), {
         b: np.concatenate([weights.get(b, np.zeros(len(p))) for p, weights in parts]) for b in names}
+
+
+def posed_skin(armature, bones, context):
+    """[(name, vertices (n, 3) world, triangles (m, 3), {bone: (n,) weights})] of the meshes
+    `armature` deforms as they are evaluated now (posed, every modifier applied), for the vertex
+    groups of `bones`; the meshes with none of those groups are left out."""
+    depsgraph = context.evaluated_depsgraph_get()
+    out = []
+    for obj in deformed_meshes(armature, context.scene):
+        if not any(g.name in bones for g in obj.vertex_groups):
+            continue
+        evaluated = obj.evaluated_get(depsgraph)
+        mesh = evaluated.to_mesh()
+        try:
+            n = len(mesh.vertices)
+            co = np.empty(3 * n)
+            mesh.vertices.foreach_get("co", co)
+            mesh.calc_loop_triangles()
+            tris = np.empty(3 * len(mesh.loop_triangles), dtype=np.int32)
+            mesh.loop_triangles.foreach_get("vertices", tris)
+            world = _array(evaluated.matrix_world)
+            out.append((obj.name, co.reshape(n, 3) @ world[:3, :3].T + world[:3, 3], tris.reshape(-1, 3),
+                        _vertex_weights(obj, bones, mesh)))
+        finally:
+            evaluated.to_mesh_clear()
+    return out
 
 
 # -- posing a character's own controls ---------------------------------------------------------

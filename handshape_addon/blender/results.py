@@ -39,6 +39,8 @@ def _store_candidate(item, cand, grasp):
     for name, key in METRICS.items():
         setattr(item, name, m[key])
     item.epsilon_hard = m.get("epsilon_hard", float("nan"))  # only the scored candidates have one
+    # Only a character's posed candidate is measured on its skin (characters.py).
+    item.skin_gap, item.skin_penetration = m.get("skin_gap", float("nan")), m.get("skin_penetration", float("nan"))
     item.force_closure = bool(m["force_closure"])
     item.antipodal = _antipodal(m["antipodal"])
     if "hold" in m:  # simulated by the HOLD ranking
