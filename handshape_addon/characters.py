@@ -129,6 +129,11 @@ LEVELS = (("thumb_metacarpal",) + tuple(f"{f}_proximal" for f in FINGERS),
           ("thumb_distal",) + tuple(f"{f}_distal" for f in FINGERS))
 
 
+def hand_levels(found: CharacterHand):
+    """LEVELS of the segments a hand has (a four-finger hand has no little finger's)."""
+    return tuple(tuple(s for s in level if s in found.measured) for level in LEVELS)
+
+
 @dataclass(frozen=True)
 class CharacterRig:
     """A character's hand ready to plan with: what was found, measured, and the solver's model."""
@@ -146,7 +151,7 @@ class CharacterRig:
         """The solver angles nearest the digits' pose now, read on the controls `key_schedule`
         turns: the exact inverse of their keys (a deforming bone may twist on its own, as
         Rigify's stretched DEF bones do, and say less about the pose than its control)."""
-        bones = {s: self.found.controls[s] for level in LEVELS for s in level}
+        bones = {s: self.found.controls[s] for level in hand_levels(self.found) for s in level}
         rest = {s: rest_world(armature, b) for s, b in bones.items()}
         return current_angles(self.model, self.measurement, wrist, rest,
                               {s: posed_world(armature, b) for s, b in bones.items()})
@@ -156,7 +161,7 @@ def character_rig(hand, context=None, what="Wrap") -> CharacterRig:
     """The character hand `hand` (set up by use_character) measured and modelled for `what`."""
     context = context if context is not None else bpy.context
     found, measurement, radii, _ = _measured(context, hand.name, hand.handshape.side, what)
-    unposed = [found.measured[s] for level in LEVELS for s in level if not found.controls.get(s)]
+    unposed = [found.measured[s] for level in hand_levels(found) for s in level if not found.controls.get(s)]
     if unposed:
         verb = "has" if len(unposed) == 1 else "have"
         raise HandshapeError(f"Armature '{hand.name}': {', '.join(unposed[:3])} {verb} no control bone to key: the "
@@ -170,7 +175,8 @@ def character_rig(hand, context=None, what="Wrap") -> CharacterRig:
 def key_schedule(hand, rig: CharacterRig, schedule, frame_start, frame_end):
     """Key the controls of the digits along a solver schedule (animation.Key: frame, angles, wrist
     in world), replacing their own rotation keys in the frame range and nothing else."""
-    controls = {s: rig.found.controls[s] for level in LEVELS for s in level}
+    levels = hand_levels(rig.found)
+    controls = {s: rig.found.controls[s] for level in levels for s in level}
     props = {c: rotation_channel(hand.pose.bones[c]) for c in controls.values()}
     channels = [(f'pose.bones["{c}"].{prop}', i) for c, (prop, n) in props.items() for i in range(n)]
     keys.clear_range(hand, channels, frame_start, frame_end)
@@ -182,7 +188,7 @@ def key_schedule(hand, rig: CharacterRig, schedule, frame_start, frame_end):
     previous = None
     for key in schedule:
         turns = bone_rotations(rig.model, rig.measurement, key.angles, key.wrist, rest)
-        previous = turn_bones(hand, [{controls[s]: turns[s] for s in level} for level in LEVELS], previous)
+        previous = turn_bones(hand, [{controls[s]: turns[s] for s in level} for level in levels], previous)
         for c, (prop, _) in props.items():
             keys.insert(hand, hand.pose.bones[c], prop, key.frame)
     # Linear keys, as on Handshape's own hand: each joint sweeps only what the closing checked.

@@ -177,7 +177,7 @@ class HandshapeObjectSettings(bpy.types.PropertyGroup):
     result_seconds: FloatProperty(name="Plan Time")
     wrap_target: StringProperty(name="Wrapped", description="The target of the last wrap")
     wrap_contacts: StringProperty(name="Bones in Contact")
-    wrap_ratio: FloatProperty(name="Contact Ratio", description="Touching phalanges of the 14", subtype="FACTOR")
+    wrap_ratio: FloatProperty(name="Contact Ratio", description="Touching phalanges of the hand's (14 with five digits)", subtype="FACTOR")
     wrap_penetration: FloatProperty(name="Largest Penetration", unit="LENGTH")
     wrap_message: StringProperty(name="Wrap Warnings")
     wrap_hold: PointerProperty(type=HandshapeHold)

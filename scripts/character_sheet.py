@@ -71,8 +71,11 @@ def reset(rig):
 
 
 def bend_arm(rig, side, by=0.15):
-    """The IK hand `by` metres toward the shoulder: out of the generated rig's straight arm."""
+    """Bring the IK hand `by` metres toward the shoulder, as an animator would, out of the
+    generated rig's straight T-pose arm (where any farther wrist stretches the arm). The tests
+    of the moved wrist bend it so too (tests/blender/test_character_move.py)."""
     s = side[0]
+    bpy.context.view_layer.update()
     shoulder, hand = (np.array(rig.matrix_world @ rig.pose.bones[f"DEF-{b}.{s}"].head) for b in ("upper_arm", "hand"))
     control = rig.pose.bones[f"hand_ik.{s}"]
     world = rig.matrix_world @ control.matrix

@@ -22,7 +22,7 @@ import numpy as np
 from .character import CharacterError
 from .character_model import CharacterMeasurement
 from .kinematics import SEGMENTS, forward_kinematics
-from .model import DIGITS, FINGERS, FingerModel, HandModel, ThumbModel, load_model
+from .model import FINGERS, FingerModel, HandModel, ThumbModel, load_model
 
 _MIRROR = np.diag([1.0, 1.0, -1.0])
 DIGIT_WORDS = {"index": "index finger", "middle": "middle finger", "ring": "ring finger",
@@ -49,16 +49,35 @@ def _finger(measurement, reference: FingerModel, radii, scale):
                        (palm,) + tuple(radii[f"{name}_{s}"] for s in ("proximal", "middle", "distal")))
 
 
+# An absent finger's segments and skin radii (metres): a point, as good as not there.
+FOLDED = 1e-5
+
+
+def _folded(name, inside):
+    """An absent finger folded to a point inside the palm: at the middle of the nearest present
+    finger's metacarpal, inside that finger's skin, so that it touches neither the object (the
+    palm would first) nor another digit (the overlap test leaves fingers' palm skin out)."""
+    middle = (inside.metacarpal_base + inside.mcp) / 2
+    return FingerModel(name, middle - (FOLDED, 0.0, 0.0), middle, (FOLDED,) * 3, (FOLDED,) * 4)
+
+
 def character_model(measurement: CharacterMeasurement, radii: dict, rig_file=None) -> HandModel:
     """The solver's HandModel on a measured character hand: joints, lengths and `radii`
     ({segment: metres}) from the character, limits, couplings and the thumb's base axes from
-    the hand model file, which is read at the character's hand length."""
-    missing = [DIGIT_WORDS[d] for d in DIGITS if f"{d}_distal" not in measurement.joints]
-    if missing:
-        raise CharacterError(f"the hand has no {', '.join(missing)}: grasps take five-digit hands for now")
+    the hand model file, which is read at the character's hand length. Fingers the hand does
+    not have are `absent`, folded into the palm (`_folded`): a four-finger hand grasps with
+    its thumb and three fingers."""
+    present = [f for f in FINGERS if f"{f}_distal" in measurement.joints]
+    if "thumb_distal" not in measurement.joints or not present:
+        missing = [DIGIT_WORDS[d] for d in ("thumb", "index") if f"{d}_distal" not in measurement.joints]
+        raise CharacterError(f"the hand has no {' and no '.join(missing)}: every grasp needs a thumb and a finger")
     reference = load_model(rig_file, side=measurement.side)
     scale = measurement.hand_length / reference.hand_length
-    fingers = {f: _finger(measurement, reference.fingers[f], radii, scale) for f in FINGERS}
+    fingers = {f: _finger(measurement, reference.fingers[f], radii, scale) for f in present}
+    absent = frozenset(FINGERS) - set(present)
+    for f in sorted(absent, key=FINGERS.index):
+        nearest = min(present, key=lambda p: abs(FINGERS.index(p) - FINGERS.index(f)))
+        fingers[f] = _folded(f, fingers[nearest])
     j = measurement.joints
     t = reference.thumb
     thumb = ThumbModel(_in_model(measurement, j["thumb_metacarpal"].head), t.base_rotation, 0.0,
@@ -67,7 +86,8 @@ def character_model(measurement: CharacterMeasurement, radii: dict, rig_file=Non
     return HandModel(source=f"character:{reference.source}", hand_length=measurement.hand_length,
                      side=measurement.side, fingers=fingers, thumb=thumb,
                      palm_half_thickness=reference.palm_half_thickness * scale, limits=reference.limits,
-                     dip_per_pip=reference.dip_per_pip, mcp_difference=reference.mcp_difference)
+                     dip_per_pip=reference.dip_per_pip, absent=absent,
+                     mcp_difference=tuple(c for c in reference.mcp_difference if not absent & set(c[:2])))
 
 
 def _frame(direction, flexion):

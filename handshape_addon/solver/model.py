@@ -62,6 +62,9 @@ class HandModel:
     limits: np.ndarray                  # (n_dof, 2) radians, order of DOF_NAMES
     dip_per_pip: float
     mcp_difference: tuple = field(default=())  # ((finger_a, finger_b, lo, hi) radians)
+    # Fingers a character's hand does not have: kept in the kinematics (every pose has all 22
+    # DOFs), folded to a point inside the palm (character_hand), never a contact or keyed.
+    absent: frozenset = field(default=frozenset())
 
     @property
     def mirror(self) -> float:

@@ -168,13 +168,33 @@ def plan_kept_steps(model: HandModel, surface, options: PlanOptions | str, wrist
     reason = None
     if not ranked or not ranked[0].valid:
         reach = min(fingertip_gap(model, query, wrist, c.angles) for c in evaluated)
+        short = _short_digits(evaluated)
         if reach > GAP_TOL:
             reason = _out_of_reach(reach)
+        elif short:
+            reason = (f"no valid grasp from where the hand is: {short}; move the hand so that "
+                      f"{'it reaches' if short.count(' comes ') == 1 else 'they reach'} the object")
         else:
             counts = Counter(f.split(":")[0] for c in evaluated for f in c.failures)
             top = ", ".join(f"{k} ({v} of {len(evaluated)})" for k, v in counts.most_common(3))
             reason = f"no valid grasp from where the hand is; the constraints that failed most: {top}"
     return PlanResult(o.grasp, ranked, reason, time.perf_counter() - t0, len(evaluated))
+
+
+DIGIT_WORDS = {"thumb": "the thumb", "index": "the index finger", "middle": "the middle finger",
+               "ring": "the ring finger", "little": "the little finger"}
+
+
+def _short_digits(evaluated):
+    """What says that a grasping digit cannot touch from this wrist: the digits that none of the
+    minimised poses brings within the contact tolerance, with their nearest ("the middle finger
+    comes no nearer than 2.8 mm"), or "" when each digit touches in some pose."""
+    nearest = {}
+    for cand in evaluated:
+        for contact in cand.contacts:
+            nearest[contact.digit] = min(nearest.get(contact.digit, np.inf), contact.gap)
+    short = [(d, g) for d, g in nearest.items() if g > GAP_TOL]
+    return " and ".join(f"{DIGIT_WORDS.get(d, d)} comes no nearer than {g * 1000:.1f} mm" for d, g in short)
 
 
 def _out_of_reach(gap):

@@ -99,7 +99,7 @@ class WrapResult:
     start_wrist: np.ndarray     # (4, 4) the pose the approach starts from
     stops: list                 # [(dof, radians, reason)] in closing order
     contacts: list              # segment names touching (gap <= WRAP_CONTACT_TOL)
-    contact_ratio: float        # touching phalanges / 14
+    contact_ratio: float        # touching phalanges / the hand's (14 with five digits)
     max_penetration: float      # metres
     warnings: list = field(default_factory=list)
     start_angles: np.ndarray | None = None   # the pose the closing starts from; None: preshape()
@@ -439,5 +439,6 @@ def wrap_result(model, query, angles, wrist, start, stops, warnings):
     heads, tails, radii = placed_capsules(model, angles, wrist)
     gaps = query.gaps(heads, tails, radii)
     touching = [s for s, g in zip(SEGMENTS, gaps) if g <= WRAP_CONTACT_TOL]
-    ratio = sum(s in touching for s in PHALANGES) / len(PHALANGES)
+    phalanges = [s for s in PHALANGES if s.split("_")[0] not in model.absent]
+    ratio = sum(s in touching for s in phalanges) / len(phalanges)
     return WrapResult(angles, wrist, start, stops, touching, ratio, float(max(0.0, -gaps.min())), warnings)

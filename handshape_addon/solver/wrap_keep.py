@@ -21,13 +21,11 @@ from .progress import run, scaled
 from .tolerances import WRAP_PENETRATION_TOL
 from .wrap import THUMB_PRESHAPE, SurfaceQuery, check_size, close_steps, placed_capsules, preshape, wrap_result
 
-_TIPS = [SEGMENTS.index(f"{d}_distal") for d in DIGITS]
-
-
 def fingertip_gap(model, query, wrist, q):
     """The smallest skin gap of the distal phalanges at pose `q` to the object (metres)."""
+    tips = [SEGMENTS.index(f"{d}_distal") for d in DIGITS if d not in model.absent]
     heads, tails, radii = placed_capsules(model, q, wrist)
-    return float(query.gaps(heads[_TIPS], tails[_TIPS], radii[_TIPS]).min())
+    return float(query.gaps(heads[tips], tails[tips], radii[tips]).min())
 
 
 def starting_pose(model: HandModel, query, wrist, current=None):

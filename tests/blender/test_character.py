@@ -44,9 +44,9 @@ def world_head(obj, bone):
     return np.array(obj.matrix_world @ obj.data.bones[bone].head_local)
 
 
-def mixamo_armature(sides=("RIGHT",), name="Armature"):
+def mixamo_armature(sides=("RIGHT",), name="Armature", digits=("thumb", "index", "middle", "ring", "little")):
     """A Mixamo-named armature the way an FBX import leaves it: scaled 0.01 and turned 90
-    degrees about X, so its bones are 100 times longer in armature space."""
+    degrees about X, so its bones are 100 times longer in armature space; with the `digits` given."""
     data = bpy.data.armatures.new(name)
     obj = bpy.data.objects.new(name, data)
     bpy.context.collection.objects.link(obj)
@@ -57,7 +57,8 @@ def mixamo_armature(sides=("RIGHT",), name="Armature"):
     bpy.context.view_layer.objects.active = obj
     bpy.ops.object.mode_set(mode="EDIT")
     for side in sides:
-        for bone in ca.armature(ca.MIXAMO, side, extra=ca.MIXAMO_TIPS):
+        tips = [t for t, d in zip(ca.MIXAMO_TIPS, ("thumb", "index", "middle", "ring", "little")) if d in digits]
+        for bone in ca.armature(ca.MIXAMO, side, digits=digits, extra=tips):
             edit = data.edit_bones.new(bone.name)
             edit.head, edit.tail = to_local @ Vector(bone.head), to_local @ Vector(bone.tail)
             if bone.parent:

@@ -4,11 +4,12 @@ places the hand (the wrap's palm approaches the object), the rig's IK hand contr
 character: its DEF bones against the solver's capsules and the cylinder.
 """
 import json
+import sys
+from pathlib import Path
 
 import bpy
 import numpy as np
 import pytest
-from mathutils import Vector
 
 from blender_helpers import full_state, state_diff
 from handshape_addon import api, characters, cli
@@ -20,25 +21,15 @@ import test_character_wrap
 from test_character_calculate import FK, assert_on_the_cylinder, cylinder_between_thumb_and_index, hand_matrix
 from test_character_wrap import cylinder_gap, cylinder_in_palm, def_capsules, keyed, pose_channels
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "scripts"))
+from character_sheet import bend_arm  # noqa: E402  (the contact sheet bends the arm as these tests do)
+
 rig = test_character_wrap.rig  # the fixture: a Rigify generated rig
 
 ARM_FK = ("upper_arm_fk", "forearm_fk", "hand_fk")
 # The radius of a cylinder the Rigify hand takes with a moved wrist, 7 cm across: its pinch
 # library squarely faces widths from 5.2 cm (test_character_matrix takes thinner ones).
 WIDE = 0.035
-
-
-def bend_arm(rig, side, by=0.15):
-    """Bring the IK hand `by` metres toward the shoulder, as an animator would, out of the
-    generated rig's straight T-pose arm (where any farther wrist stretches the arm)."""
-    s = side[0]
-    bpy.context.view_layer.update()
-    shoulder, hand = (np.array(rig.matrix_world @ rig.pose.bones[f"DEF-{b}.{s}"].head) for b in ("upper_arm", "hand"))
-    control = rig.pose.bones[f"hand_ik.{s}"]
-    world = rig.matrix_world @ control.matrix
-    world.translation = world.translation + Vector(by * (shoulder - hand) / np.linalg.norm(shoulder - hand))
-    control.matrix = rig.matrix_world.inverted() @ world
-    bpy.context.view_layer.update()
 
 
 def arm_stretch(rig, side):

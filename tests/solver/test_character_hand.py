@@ -1,15 +1,18 @@
 """The solver's hand model on a character's joints and the retargeting back onto its bones
 (character_hand), and the wrap with the wrist kept (wrap_keep), on the human-proportioned
 armatures of character_armatures.py (not built from Handshape's tables)."""
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
 import character_armatures as ca
+from handshape_addon.solver import precision
 from handshape_addon.solver.character import CharacterError, recognise
 from handshape_addon.solver.character_hand import bone_rotations, character_model, current_angles, posed_wrist
 from handshape_addon.solver.character_model import measure
 from handshape_addon.solver.character_skin import scaled_radii
-from handshape_addon.solver.errors import WrapError
+from handshape_addon.solver.errors import PlanningError, WrapError
 from handshape_addon.solver.kinematics import SEGMENTS, capsules, segment_length, segment_radius
 from handshape_addon.solver.model import DOF_NAMES, FINGERS
 from handshape_addon.solver.surface import Cylinder
@@ -123,10 +126,58 @@ def test_wrap_with_the_wrist_kept_says_how_far_the_object_is():
         wrap_kept(model, palm_cylinder(model, wrist, -0.01), wrist=wrist)
 
 
-def test_a_four_finger_hand_is_refused_for_grasps():
-    found = recognise(ca.armature(ca.RIGIFY_METARIG, "RIGHT", digits=("thumb", "index", "middle", "ring")), "RIGHT")
-    with pytest.raises(CharacterError, match="the hand has no little finger: grasps take five-digit hands for now"):
-        character_model(measure(found), scaled_radii(measure(found)))
+FOUR = ("thumb", "index", "middle", "ring")
+
+
+@pytest.mark.parametrize("table", [ca.RIGIFY_METARIG, ca.MIXAMO], ids=["rigify", "mixamo"])
+def test_a_four_finger_hand_folds_its_absent_finger_into_its_palm(table):
+    found, measurement, model = character(table, digits=FOUR)
+    assert model.absent == {"little"}
+    assert not any("little" in c[:2] for c in model.mcp_difference)
+    five = character(table)[2]
+    heads, tails, radii = capsules(model, np.zeros(len(DOF_NAMES)))
+    for segment in ("little_proximal", "little_middle", "little_distal"):
+        k = SEGMENTS.index(segment)
+        # A point inside the ring finger's palm skin, whatever the joints do.
+        ring_base, ring_mcp = model.fingers["ring"].metacarpal_base, model.fingers["ring"].mcp
+        assert np.linalg.norm(heads[k] - (ring_base + ring_mcp) / 2) < 1e-4 and radii[k] < 1e-4
+    # The digits it has are the five-digit hand's.
+    for finger in FOUR[1:]:
+        np.testing.assert_allclose(model.fingers[finger].mcp, five.fingers[finger].mcp)
+
+
+def test_a_hand_without_a_thumb_is_refused_for_grasps():
+    found = recognise(ca.armature(ca.RIGIFY_METARIG, "RIGHT", digits=FOUR), "RIGHT")
+    measurement = measure(found)
+    joints = {s: j for s, j in measurement.joints.items() if not s.startswith("thumb")}
+    with pytest.raises(CharacterError, match="the hand has no thumb: every grasp needs a thumb and a finger"):
+        character_model(replace(measurement, joints=joints), scaled_radii(measurement))
+
+
+@pytest.mark.parametrize("side", SIDES)
+def test_a_four_finger_hand_wraps_with_every_digit_it_has(side):
+    _, measurement, model = character(side=side, digits=FOUR)
+    wrist = measurement.wrist
+    result = wrap_kept(model, palm_cylinder(model, wrist, 0.004), wrist=wrist)
+    for digit in FOUR:
+        assert f"{digit}_distal" in result.contacts, digit
+    assert not [s for s in result.contacts if s.startswith("little")]
+    assert result.max_penetration <= 0.5e-3
+    touching = sum(s in result.contacts for s in MOVING if not s.startswith(("little", "thumb_metacarpal")))
+    assert result.contact_ratio == pytest.approx(touching / 11)  # its 11 phalanges, not 14
+
+
+@pytest.mark.parametrize("grasp", ["PINCH", "TRIPOD"])
+def test_a_four_finger_hand_takes_precision_grasps_of_its_digits(grasp):
+    _, measurement, model = character(digits=FOUR)
+    wrist = measurement.wrist
+    centre = wrist[:3, :3] @ np.array([0.9 * model.hand_length, 0.06, 0.0]) + wrist[:3, 3]
+    result = precision.plan(model, Cylinder(centre, wrist[:3, :3], 0.02, 0.1), grasp)
+    assert result.valid, result.reason
+    digits = {c.digit for c in result.best.contacts}
+    assert "little" not in digits and digits == set(precision.GRASPS[grasp])
+    with pytest.raises(PlanningError, match="a five-finger grasp needs the little finger: this hand has none"):
+        precision.plan(model, Cylinder(centre, wrist[:3, :3], 0.02, 0.1), "FIVE_FINGER")
 
 
 @pytest.mark.parametrize("side", SIDES)

@@ -6,11 +6,12 @@ import numpy as np
 import pytest
 
 from handshape_addon.solver import load_model
+from handshape_addon.solver.model import DOF_NAMES
 from handshape_addon.solver.geometry_ops import axis_angle, normalize
 from handshape_addon.solver.kinematics import SEGMENTS, forward_kinematics
 from handshape_addon.solver.precision.contacts import contact_segment
 from handshape_addon.solver.precision_keep import plan_kept, preshape_angles
-from handshape_addon.solver.surface import Box, Cylinder
+from handshape_addon.solver.surface import Box, Cylinder, Sphere
 from handshape_addon.solver.wrap import placed_capsules
 
 
@@ -74,3 +75,30 @@ def test_an_object_out_of_reach_gives_no_valid_grasp_and_the_distance(offset, ea
     assert found, result.reason
     assert float(found.group(1)) > 1.0
     assert (result.evaluated == 0) == early  # far beyond the hand nothing is even tried
+
+
+def test_a_digit_that_cannot_reach_from_the_kept_wrist_is_named_with_how_near_it_comes():
+    """A 2.4 cm ball between the thumb and index tips: the middle finger, beside the index, cannot
+    touch it from this wrist in any pose its joints take (a grid over them, measured here)."""
+    model = load_model()
+    wrist = placed_wrist()
+    centre, rotation = between_thumb_and_index(model, wrist)
+    radius = 0.012
+    result = plan_kept(model, Sphere(centre, radius, rotation), "TRIPOD", wrist)
+    assert not result.valid
+    found = re.fullmatch(r"no valid grasp from where the hand is: the middle finger comes no nearer than "
+                         r"(\d+\.\d) mm; move the hand so that it reaches the object", result.reason)
+    assert found, result.reason
+    # Every pose of the middle finger (abduction, MCP, PIP; the DIP coupled), the rest as planned.
+    names = ("middle_abd", "middle_mcp", "middle_pip")
+    grids = np.meshgrid(*(np.linspace(*model.limits[DOF_NAMES.index(n)], 21) for n in names), indexing="ij")
+    q = np.repeat(result.candidates[0].angles[None], grids[0].size, axis=0)
+    for name, grid in zip(names, grids):
+        q[:, DOF_NAMES.index(name)] = grid.ravel()
+    heads, tails, radii = placed_capsules(model, model.couple_dip(q), wrist)
+    k = SEGMENTS.index(contact_segment("TRIPOD", "middle"))
+    along = np.linspace(0.0, 1.0, 41)[None, :, None]
+    points = heads[:, k, None] + along * (tails[:, k, None] - heads[:, k, None])
+    nearest = float((np.linalg.norm(points - centre, axis=2).min(axis=1) - radius - radii[k]).min())
+    assert nearest > 1e-3  # it truly cannot touch
+    assert float(found.group(1)) * 1e-3 >= nearest - 1e-4  # and it came as near as the grid says at best

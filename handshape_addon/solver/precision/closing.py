@@ -133,15 +133,17 @@ def place_idle_fingers(model, surface, grasp, q, wrist):
     abduction), in the first posture that keeps out of the object, off the neighbour's skin
     and inside the MCP inequalities: the neighbour's own flexion first, then a straight,
     a relaxed and a curled finger."""
-    idle = [f for f in FINGERS if f not in GRASPS[grasp]]
+    present = [f for f in FINGERS if f not in model.absent]
+    idle = [f for f in present if f not in GRASPS[grasp]]
     for finger in idle:
-        neighbour = FINGERS[FINGERS.index(finger) - 1]
+        neighbour = present[present.index(finger) - 1]
         cols, ncols = finger_columns(finger), finger_columns(neighbour)
         postures = [q[:, ncols[1:3]]] + [np.radians(np.broadcast_to(p, (len(q), 2))) for p in IDLE_POSTURES]
         nh, nt = digit_world_segments(model, neighbour, q, wrist)
         n_r = np.array([segment_radius(model, f"{neighbour}_{p}") for p in ("proximal", "middle", "distal")])
         radii = np.array([segment_radius(model, f"{finger}_{p}") for p in ("proximal", "middle", "distal")])
-        window = [(lo, hi) for a, b, lo, hi in model.mcp_difference if (a, b) == (neighbour, finger)][0]
+        window = next(((lo, hi) for a, b, lo, hi in model.mcp_difference if (a, b) == (neighbour, finger)),
+                      (-np.inf, np.inf))
         # Every posture (P) of every candidate at once; each candidate takes its first clear one.
         trial = np.repeat(q[None], len(postures), axis=0)                         # (P, N, n_dof)
         trial[..., cols[0]] = q[:, ncols[0]]

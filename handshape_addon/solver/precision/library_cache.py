@@ -52,6 +52,8 @@ def _feed(digest, value):
         for key in sorted(value):
             digest.update(str(key).encode())
             _feed(digest, value[key])
+    elif isinstance(value, (set, frozenset)):
+        _feed(digest, tuple(sorted(value)))
     elif isinstance(value, (list, tuple)):
         digest.update(b"(%d" % len(value))
         for item in value:

@@ -55,6 +55,11 @@ def check_size(model: HandModel, grasp, extents):
     largest first)."""
     if grasp not in GRASPS:
         raise PlanningError(f"unknown grasp type {grasp!r}: use {', '.join(GRASPS)}")
+    lacking = [f"{d} finger" for d in GRASPS[grasp] if d in model.absent]
+    if lacking:
+        none = "none" if len(lacking) == 1 else "none of them"
+        raise PlanningError(f"a {grasp.lower().replace('_', '-')} grasp needs the {' and the '.join(lacking)}: this "
+                            f"hand has {none}: choose a grasp of the digits it has")
     w_min, w_max = aperture_limits(model, grasp)
     narrowest, widest = float(extents[-1]), float(extents[0])
     if narrowest > w_max + SIZE_SLACK:
