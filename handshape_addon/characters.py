@@ -410,9 +410,12 @@ def animate(hand, cand, target, frame_start, frame_end, context):
 
 def grip_pose(hand, target, context):
     """A character's hand as Test Grip simulates it (grip.Posed, world space): the solver's
-    capsules of its hand model, radii fitted to its skin, at the pose nearest its digits' now."""
+    capsules of its hand model, radii fitted to its skin, at the pose nearest its digits' now;
+    where it deforms a mesh, the capsules sit where that skin touches (skin_fit.touching_model)."""
     rig, wrist, angles = _posed_rig(hand, target, context, "Test Grip")
-    return grip.Posed(grip.placed_segments(rig.model, angles, wrist), angles, wrist, np.eye(4))
+    model = skin_fit.touching_model(hand, rig, target, targets.surface_for(hand, target, space=np.eye(4)), angles,
+                                    wrist, context)
+    return grip.Posed(grip.placed_segments(model, angles, wrist), angles, wrist, np.eye(4))
 
 
 def hand_points(hand, context):

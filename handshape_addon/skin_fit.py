@@ -22,7 +22,9 @@ from .blender.character import posed_skin
 from .solver import progress
 from .solver.character_hand import character_model as solver_model
 from .solver.errors import PlanningError, WrapError
+from .solver.kinematics import SEGMENTS, capsules
 from .solver.skin_contact import SkinSamples, measure_skin, recalibrated_radii, skin_samples
+from .solver.tolerances import WRAP_CONTACT_TOL
 
 # Re-plans with radii recalibrated on the skin, at most: each is one more plan.
 SKIN_ROUNDS = 2
@@ -84,3 +86,24 @@ def measure(hand, rig, target, surface, contacts, context):
         b: np.concatenate([p.weights.get(b, np.zeros(len(p.points))) for p in parts]) for b in names})
     found = measure_skin(samples, bones, contacts, surface.sdf, box)
     return replace(found, meshes=tuple(f"'{name}'" for name, *_ in meshes))
+
+
+def touching_model(hand, rig, target, surface, angles, wrist, context):
+    """The rig's model with the capsules of the segments whose skin touches the object now (within
+    SPEC 4's contact tolerance, or in it) recalibrated to sit where that skin does: the proxies a
+    physics check presses onto the object are then where the user's skin is. The rig's own
+    model when the armature deforms no mesh."""
+    found = measure(hand, rig, target, surface, [], context)
+    if found is None:
+        return rig.model
+    touching = tuple(s for s, d in found.nearest.items() if d <= WRAP_CONTACT_TOL and s in rig.radii)
+    heads, tails, radii = capsules(rig.model, np.asarray(angles, float))
+    to_world = np.asarray(wrist, float)
+    along = np.linspace(0.0, 1.0, 33)[:, None]
+    gaps = {}
+    for s in touching:
+        k = SEGMENTS.index(s)
+        points = heads[k] + along * (tails[k] - heads[k])
+        gaps[s] = float(surface.sdf(points @ to_world[:3, :3].T + to_world[:3, 3]).min() - radii[k])
+    fitted = recalibrated_radii(rig.radii, replace(found, contacts=touching), gaps)
+    return solver_model(rig.measurement, fitted)

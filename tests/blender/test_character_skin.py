@@ -12,7 +12,8 @@ import bpy
 import numpy as np
 import pytest
 
-from handshape_addon import api
+from handshape_addon import api, characters
+from handshape_addon.solver.kinematics import SEGMENTS
 from handshape_addon.solver.tolerances import GAP_TOL, PENETRATION_TOL, WRAP_CONTACT_TOL, WRAP_PENETRATION_TOL
 
 import test_character_wrap
@@ -139,6 +140,13 @@ def test_calculate_touches_the_object_with_the_characters_skin_not_only_its_caps
     assert best.skin_gap == pytest.approx(max(gaps.values()), abs=2e-4)
     assert best.skin_penetration == pytest.approx(deepest, abs=2e-4)
     assert result.best.metrics["skin_gap"] == pytest.approx(best.skin_gap)
+
+    # Test Grip presses proxies where the skin touches, not the thinner fitted capsules.
+    posed = characters.grip_pose(rig, target, bpy.context)
+    for segment, gap in gaps.items():
+        head, tail, radius = posed.segments[SEGMENTS.index(segment)]
+        along = head + np.linspace(0.0, 1.0, 201)[:, None] * (tail - head)
+        assert primitive_distance(target, along).min() - radius == pytest.approx(gap, abs=2e-4), segment
 
     # Show Candidate measures the candidate it poses on the skin too.
     other = rig.handshape.candidates[1]
