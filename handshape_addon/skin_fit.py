@@ -23,7 +23,7 @@ from .solver import progress
 from .solver.character_hand import character_model as solver_model
 from .solver.errors import PlanningError, WrapError
 from .solver.kinematics import SEGMENTS, capsules
-from .solver.skin_contact import SkinSamples, measure_skin, recalibrated_radii, skin_samples
+from .solver.skin_contact import NEAR, SkinSamples, measure_skin, recalibrated_radii, skin_samples
 from .solver.tolerances import WRAP_CONTACT_TOL
 
 # Re-plans with radii recalibrated on the skin, at most: each is one more plan.
@@ -75,11 +75,11 @@ def measure(hand, rig, target, surface, contacts, context):
     """skin_contact.SkinMeasure of the posed hand against `target` (`contacts` its contact
     segments), or None when the armature deforms no mesh with the hand's vertex groups."""
     bones = {s: j.bone for s, j in rig.measurement.joints.items()} | {"palm": rig.found.hand}
-    meshes = posed_skin(hand, set(bones.values()), context)
-    if not meshes:
-        return None
     corners = np.array([target.matrix_world @ Vector(c) for c in target.bound_box])
     box = (corners.min(axis=0), corners.max(axis=0))
+    meshes = posed_skin(hand, set(bones.values()), context, near=box, margin=NEAR)  # what skin_samples takes
+    if not meshes:
+        return None
     parts = [skin_samples(v, t, w, near=box) for _, v, t, w in meshes]
     names = set().union(*(p.weights for p in parts))
     samples = SkinSamples(np.vstack([p.points for p in parts]), {

@@ -46,14 +46,16 @@ def deformed_meshes(armature, scene):
         m.type == "ARMATURE" and m.object == armature and m.show_viewport for m in o.modifiers)]
 
 
-def _vertex_weights(obj, bones, mesh=None):
+def _vertex_weights(obj, bones, mesh=None, only=None):
     """{bone: (n,) weights} of an object's vertex groups named as `bones`, on its own mesh or
-    on `mesh` (its evaluated mesh: modifiers carry the groups through)."""
+    on `mesh` (its evaluated mesh: modifiers carry the groups through); with `only` (vertex
+    indices), those vertices' alone, the others' 0 (a body's mesh has tens of thousands)."""
     mesh = obj.data if mesh is None else mesh
     groups = {g.index: g.name for g in obj.vertex_groups if g.name in bones}
     weights = {name: np.zeros(len(mesh.vertices)) for name in groups.values()}
     if groups:
-        for vertex in mesh.vertices:
+        vertices = mesh.vertices if only is None else (mesh.vertices[int(i)] for i in only)
+        for vertex in vertices:
             for g in vertex.groups:
                 if g.group in groups:
                     weights[groups[g.group]][vertex.index] = g.weight
@@ -78,10 +80,12 @@ def rest_skin(armature, bones, scene):
         b: np.concatenate([weights.get(b, np.zeros(len(p))) for p, weights in parts]) for b in names}
 
 
-def posed_skin(armature, bones, context):
+def posed_skin(armature, bones, context, near=None, margin=0.0):
     """[(name, vertices (n, 3) world, triangles (m, 3), {bone: (n,) weights})] of the meshes
     `armature` deforms as they are evaluated now (posed, every modifier applied), for the vertex
-    groups of `bones`; the meshes with none of those groups are left out."""
+    groups of `bones`; the meshes with none of those groups are left out. With `near` (a (2, 3)
+    world box), only the weights of the corners of triangles within `margin` of it are read
+    (the others' are 0): reading a vertex's groups is Python's work, a body has many."""
     depsgraph = context.evaluated_depsgraph_get()
     out = []
     for obj in deformed_meshes(armature, context.scene):
@@ -97,8 +101,15 @@ def posed_skin(armature, bones, context):
             tris = np.empty(3 * len(mesh.loop_triangles), dtype=np.int32)
             mesh.loop_triangles.foreach_get("vertices", tris)
             world = _array(evaluated.matrix_world)
-            out.append((obj.name, co.reshape(n, 3) @ world[:3, :3].T + world[:3, 3], tris.reshape(-1, 3),
-                        _vertex_weights(obj, bones, mesh)))
+            points = co.reshape(n, 3) @ world[:3, :3].T + world[:3, 3]
+            tris = tris.reshape(-1, 3)
+            only = None
+            if near is not None:
+                lo, hi = np.asarray(near, float)
+                corners = points[tris]
+                reach = np.all((corners.min(axis=1) <= hi + margin) & (corners.max(axis=1) >= lo - margin), axis=1)
+                only = np.unique(tris[reach])
+            out.append((obj.name, points, tris, _vertex_weights(obj, bones, mesh, only)))
         finally:
             evaluated.to_mesh_clear()
     return out
