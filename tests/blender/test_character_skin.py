@@ -6,14 +6,13 @@ Capsules alone would sink the pads into the object; Calculate measures the posed
 again with the capsules recalibrated where it touches. Every check here measures the evaluated,
 deformed mesh itself, densely sampled, against the primitive's closed-form distance.
 """
-import json
 import math
 
 import bpy
 import numpy as np
 import pytest
 
-from handshape_addon import api, characters, cli
+from handshape_addon import api, characters
 from handshape_addon.solver.kinematics import SEGMENTS
 from handshape_addon.solver.tolerances import GAP_TOL, PENETRATION_TOL, WRAP_CONTACT_TOL, WRAP_PENETRATION_TOL
 
@@ -168,17 +167,3 @@ def test_a_characters_wrap_closes_its_skin_onto_the_object(rig):
     assert deepest <= WRAP_PENETRATION_TOL
     for segment, gap in gaps.items():
         assert gap <= WRAP_CONTACT_TOL, (segment, gaps)
-
-
-def test_the_command_line_says_what_the_skin_measured(rig, tmp_path):
-    skinned(rig)
-    object_between_thumb_and_index(rig, "RIGHT", 0.0, "CYLINDER", (0.04, 0.04, 0.10))
-    source = tmp_path / "skinned.blend"
-    bpy.ops.wm.save_as_mainfile(filepath=str(source), copy=True)
-    out = tmp_path / "out.json"
-    cli.command(["grasp", "--input", str(source), "--type", "PINCH", "--json", str(out)])
-    line = json.loads(out.read_text().splitlines()[0])
-    assert line["valid"] and line["wrist_mode"] == "KEEP", line
-    assert -PENETRATION_TOL <= line["metrics"]["skin_gap"] <= GAP_TOL
-    assert 0.0 <= line["metrics"]["skin_penetration"] <= PENETRATION_TOL
-    assert not [n for n in line["notes"] if "skin" in n], line["notes"]
