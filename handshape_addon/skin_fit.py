@@ -22,9 +22,11 @@ from .blender.character import posed_skin
 from .solver import progress
 from .solver.character_hand import character_model as solver_model
 from .solver.errors import PlanningError, WrapError
-from .solver.kinematics import SEGMENTS, capsules
+from .solver.kinematics import SEGMENTS
+from .solver.precision.validate import segment_gaps
 from .solver.skin_contact import NEAR, SkinSamples, measure_skin, recalibrated_radii, skin_samples
 from .solver.tolerances import WRAP_CONTACT_TOL
+from .solver.wrap import placed_capsules
 
 # Re-plans with radii recalibrated on the skin, at most: each is one more plan.
 SKIN_ROUNDS = 2
@@ -97,13 +99,7 @@ def touching_model(hand, rig, target, surface, angles, wrist, context):
     if found is None:
         return rig.model
     touching = tuple(s for s, d in found.nearest.items() if d <= WRAP_CONTACT_TOL and s in rig.radii)
-    heads, tails, radii = capsules(rig.model, np.asarray(angles, float))
-    to_world = np.asarray(wrist, float)
-    along = np.linspace(0.0, 1.0, 33)[:, None]
-    gaps = {}
-    for s in touching:
-        k = SEGMENTS.index(s)
-        points = heads[k] + along * (tails[k] - heads[k])
-        gaps[s] = float(surface.sdf(points @ to_world[:3, :3].T + to_world[:3, 3]).min() - radii[k])
-    fitted = recalibrated_radii(rig.radii, replace(found, contacts=touching), gaps)
+    gaps, _ = segment_gaps(surface, *placed_capsules(rig.model, np.asarray(angles, float), np.asarray(wrist, float)))
+    fitted = recalibrated_radii(rig.radii, replace(found, contacts=touching),
+                                {s: float(gaps[SEGMENTS.index(s)]) for s in touching})
     return solver_model(rig.measurement, fitted)

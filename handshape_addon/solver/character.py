@@ -19,14 +19,12 @@ import numpy as np
 from .character_names import CONVENTIONS, Convention, core_key, side_readings
 from .errors import SolverError
 from .kinematics import SEGMENTS
-from .model import DIGITS, SIDES
+from .model import DIGIT_WORDS, DIGITS, SIDES
 
 # The bones a digit cannot do without; a finger's metacarpal is optional (Mixamo and the
 # humanoid rigs have none, Unreal's UE4 mannequin neither).
 REQUIRED = {d: ((f"{d}_metacarpal", f"{d}_proximal", f"{d}_distal") if d == "thumb" else
                 (f"{d}_proximal", f"{d}_middle", f"{d}_distal")) for d in DIGITS}
-DIGIT_WORDS = {"thumb": "thumb", "index": "index finger", "middle": "middle finger", "ring": "ring finger",
-               "little": "little finger"}
 
 
 class CharacterError(SolverError):

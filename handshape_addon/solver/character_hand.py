@@ -22,11 +22,9 @@ import numpy as np
 from .character import CharacterError
 from .character_model import CharacterMeasurement
 from .kinematics import SEGMENTS, forward_kinematics
-from .model import FINGERS, FingerModel, HandModel, ThumbModel, load_model
+from .model import DIGIT_WORDS, FINGERS, FingerModel, HandModel, ThumbModel, load_model
 
 _MIRROR = np.diag([1.0, 1.0, -1.0])
-DIGIT_WORDS = {"index": "index finger", "middle": "middle finger", "ring": "ring finger",
-               "little": "little finger", "thumb": "thumb"}
 
 
 def _in_model(measurement: CharacterMeasurement, point):

@@ -19,6 +19,8 @@ from .errors import MISSING, ModelError
 
 FINGERS = ("index", "middle", "ring", "little")
 DIGITS = ("thumb",) + FINGERS
+DIGIT_WORDS = {"thumb": "thumb", "index": "index finger", "middle": "middle finger", "ring": "ring finger",
+               "little": "little finger"}
 SIDES = ("RIGHT", "LEFT")
 HAND_LENGTH_RANGE = (0.05, 0.40)
 

@@ -22,7 +22,7 @@ from collections import Counter
 import numpy as np
 
 from .kinematics import segment_radius
-from .model import DOF_INDEX, DOF_NAMES, HandModel
+from .model import DIGIT_WORDS, DOF_INDEX, DOF_NAMES, HandModel
 from .precision.contacts import GRASPS, rigid_inverse
 from .precision.plan import checked_options
 from .precision.polish import FREE_DOFS, PRESHAPE, DeadZonePenalty, GraspPenalty
@@ -181,10 +181,6 @@ def plan_kept_steps(model: HandModel, surface, options: PlanOptions | str, wrist
     return PlanResult(o.grasp, ranked, reason, time.perf_counter() - t0, len(evaluated))
 
 
-DIGIT_WORDS = {"thumb": "the thumb", "index": "the index finger", "middle": "the middle finger",
-               "ring": "the ring finger", "little": "the little finger"}
-
-
 def _short_digits(evaluated):
     """What says that a grasping digit cannot touch from this wrist: the digits that none of the
     minimised poses brings within the contact tolerance, with their nearest ("the middle finger
@@ -194,7 +190,7 @@ def _short_digits(evaluated):
         for contact in cand.contacts:
             nearest[contact.digit] = min(nearest.get(contact.digit, np.inf), contact.gap)
     short = [(d, g) for d, g in nearest.items() if g > GAP_TOL]
-    return " and ".join(f"{DIGIT_WORDS.get(d, d)} comes no nearer than {g * 1000:.1f} mm" for d, g in short)
+    return " and ".join(f"the {DIGIT_WORDS[d]} comes no nearer than {g * 1000:.1f} mm" for d, g in short)
 
 
 def _out_of_reach(gap):
