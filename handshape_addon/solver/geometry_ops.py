@@ -65,6 +65,14 @@ def transform_points(matrix, points):
     return np.einsum("...ij,...j->...i", matrix[..., :3, :3], points) + matrix[..., :3, 3]
 
 
+def transform_groups(matrices, points):
+    """Apply each (N, 4, 4) transform to its own group of points (N, ..., 3): one small matrix
+    product per group, where a broadcasting einsum walks every point in Python-free but slow loops."""
+    flat = points.reshape(len(points), -1, 3)
+    moved = flat @ matrices[:, :3, :3].transpose(0, 2, 1) + matrices[:, None, :3, 3]
+    return moved.reshape(points.shape)
+
+
 def axis_points(heads, tails, t):
     """Points along capsule axes: (..., 3) heads and tails at fractions t (T,) -> (..., T, 3)."""
     return heads[..., None, :] + (tails - heads)[..., None, :] * t[:, None]

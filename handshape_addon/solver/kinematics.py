@@ -129,6 +129,24 @@ def finger_frames(model: HandModel, finger: str, q, with_metacarpal=True):
     return frames
 
 
+def finger_distal_axis(model: HandModel, finger: str, abd, mcp, pip, dip, t):
+    """Points (..., T, 3) in H at fractions `t` (T,) along a finger's distal axis, for its joint
+    angles (...): `finger_frames`' chain in closed form. A finger flexes in one plane turned by
+    its abduction, so three sums of angles replace six 4x4 products per pose, which on the
+    closing's grids of thousands of poses cost more than everything else a pose needs."""
+    f = model.fingers[finger]
+    first, second = mcp + pip, mcp + pip + dip
+    along_t = f.lengths[2] * np.asarray(t, float)
+    # In the flexion plane: x along the finger at zero flexion, y palmar.
+    x = (f.lengths[0] * np.cos(mcp) + f.lengths[1] * np.cos(first))[..., None] + np.cos(second)[..., None] * along_t
+    y = (f.lengths[0] * np.sin(mcp) + f.lengths[1] * np.sin(first))[..., None] + np.sin(second)[..., None] * along_t
+    ca, sa = np.cos(abd)[..., None], np.sin(abd)[..., None]
+    z = -sa * x
+    if model.side == "LEFT":
+        return np.stack([ca * x + f.mcp[0], y + f.mcp[1], -(z + f.mcp[2])], -1)
+    return np.stack([ca * x + f.mcp[0], y + f.mcp[1], z + f.mcp[2]], -1)
+
+
 def thumb_frames(model: HandModel, q, tr_offset=None):
     """Right-hand frames of the thumb (thesis 3.3.1, D_MCP^TM as a proper rotation)."""
     t = model.thumb

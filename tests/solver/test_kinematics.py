@@ -5,6 +5,7 @@ import pytest
 
 import thesis_chains as thesis
 from handshape_addon.solver import DOF_INDEX, DOF_NAMES, FINGERS, SEGMENTS, capsules, forward_kinematics, load_model
+from handshape_addon.solver.kinematics import finger_distal_axis
 from handshape_addon.solver.model import rotation_xyz
 
 
@@ -31,6 +32,21 @@ def test_fingers_match_thesis_transcription(side):
                     pose.head(f"{f}_distal")[k], pose.fingertip(f)[k]]
             for p_thesis, p_ours in zip(pts, ours):
                 np.testing.assert_allclose((origin + p_thesis) * mirror, p_ours, atol=1e-9, rtol=0)
+
+
+@pytest.mark.parametrize("side", ["RIGHT", "LEFT"])
+def test_closed_form_distal_axis_is_the_chain(side):
+    """The closing's and the settling's closed form lies on the chain's distal axis, at each
+    fraction, for any pose within the limits and any batch shape."""
+    model = load_model(hand_length=0.2, side=side)
+    q = random_poses(model, 60, 4).reshape(3, 20, -1)
+    t = np.linspace(0, 1, 5)
+    pose = forward_kinematics(model, q)
+    for f in FINGERS:
+        head, tail = pose.head(f"{f}_distal"), pose.tail(f"{f}_distal")
+        chain = head[..., None, :] + (tail - head)[..., None, :] * t[:, None]
+        angles = (q[..., DOF_INDEX[f"{f}_{d}"]] for d in ("abd", "mcp", "pip", "dip"))
+        np.testing.assert_allclose(finger_distal_axis(model, f, *angles, t), chain, atol=1e-12, rtol=0)
 
 
 @pytest.mark.parametrize("side", ["RIGHT", "LEFT"])

@@ -7,8 +7,8 @@ import math
 
 import numpy as np
 
-from ..geometry_ops import axis_points, normalize, segment_distance
-from ..kinematics import digit_frames, digit_world_segments, segment_length, segment_radius
+from ..geometry_ops import axis_points, normalize, segment_distance, transform_groups
+from ..kinematics import digit_frames, digit_world_segments, finger_distal_axis, segment_length, segment_radius
 from ..model import DOF_INDEX, FINGERS
 from ..tolerances import OVERLAP_TOL, PAD_CONE
 from .contacts import CLEARANCE, GRASPS, finger_columns
@@ -59,21 +59,23 @@ def closing_cost(model, surface, q, wrist, finger, flexions, previous=None):
     trial = np.repeat(q[:, None], g, axis=1)
     trial[..., cols[:3]] = flexions
     trial[..., cols[3]] = model.dip_per_pip * flexions[..., 2]
-    frames = digit_frames(model, finger, trial)
     parts = ("proximal", "middle", "distal")
     radii = np.array([segment_radius(model, f"{finger}_{p}") for p in parts])
     lengths = np.array([segment_length(model, f"{finger}_{p}") for p in parts])
     t = np.linspace(0, 1, 4)
 
-    def phalanx(i, r=None, k=None):
-        """World frames (..., 4, 4) and axis points (..., 4, 3) of phalanx i: for every pose,
-        or for the poses k (R, K) of candidates r (R,)."""
-        f = frames[f"{finger}_{parts[i]}"]
-        w = wrist[:, None] @ f if r is None else wrist[r][:, None] @ f[r[:, None], k]
-        return w, w[..., None, :3, 3] + (lengths[i] * t)[:, None] * w[..., None, :3, 0]
+    def phalanges(r, k):
+        """Per phalanx: world frames (R, K, 4, 4), axis points (R, K, 4, 3) of poses k of candidates r."""
+        frames = digit_frames(model, finger, trial[r[:, None], k])
+        placed = []
+        for i, part in enumerate(parts):
+            w = wrist[r][:, None] @ frames[f"{finger}_{part}"]
+            placed.append((w, w[..., None, :3, 3] + (lengths[i] * t)[:, None] * w[..., None, :3, 0]))
+        return placed
 
-    # The cost needs the distal phalanx alone; the others are tested on the cheapest poses.
-    distal, distal_pts = phalanx(2)                                                 # (N, G, 4, 4), (N, G, 4, 3)
+    # The cost needs the distal phalanx alone, on every pose; the others, and the frames, are
+    # tested on the cheapest poses.
+    distal_pts = transform_groups(wrist, finger_distal_axis(model, finger, *(trial[..., c] for c in cols), t))
     d = surface.sdf(distal_pts)
     clear = np.ones((n, g), bool)
     if previous is not None:
@@ -88,11 +90,11 @@ def closing_cost(model, surface, q, wrist, finger, flexions, previous=None):
     def acceptable(r, i):
         """The costlier tests for the poses i (R, K) of candidates r (R,)."""
         rr = r[:, None]
-        world = [phalanx(j, r, i) for j in (0, 1)]
+        placed = phalanges(r, i)
         ok = np.ones(i.shape, bool)
-        for j, (_, p_pts) in enumerate(world):
+        for j, (_, p_pts) in enumerate(placed[:2]):
             ok &= surface.sdf(p_pts).min(axis=-1) - radii[j] > CLEARANCE
-        world = [w for w, _ in world] + [distal[rr, i]]
+        world = [w for w, _ in placed]
         # The validator's pad test: the surface lies within PAD_CONE of the palmar
         # direction, seen from the distal axis point nearest to it.
         k = np.argmin(d[rr, i], axis=-1)

@@ -7,8 +7,8 @@ import math
 
 import numpy as np
 
-from ..geometry_ops import axis_points
-from ..kinematics import digit_frames, segment_length, segment_radius
+from ..geometry_ops import transform_groups
+from ..kinematics import finger_distal_axis, segment_radius
 from ..model import DOF_INDEX
 from .contacts import AXIS_T
 
@@ -64,7 +64,6 @@ class _Settling:
         self.finger_of, self.cand = np.repeat(np.arange(len(fingers)), n), np.tile(np.arange(n), len(fingers))
         self.col = self.cols[self.finger_of]
         self.lo_lim, self.hi_lim = model.limits[self.col].T
-        self.lengths = [segment_length(model, f"{f}_distal") for f in fingers]
         self.radius = np.array([segment_radius(model, f"{f}_distal") for f in fingers])[self.finger_of]
 
     def gap(self, mcp, measure, rows):
@@ -73,11 +72,10 @@ class _Settling:
         for i, f in enumerate(self.fingers):
             part = np.flatnonzero(self.finger_of[rows] == i)
             if len(part):
-                trial = np.repeat(self.q[self.cand[rows[part]], None], mcp.shape[1], axis=1)
-                trial[..., self.cols[i]] = mcp[part]
-                w = self.wrist[self.cand[rows[part]], None] @ digit_frames(self.model, f, trial)[f"{f}_distal"]
-                heads = w[..., :3, 3]
-                pts[part] = axis_points(heads, heads + self.lengths[i] * w[..., :3, 0], AXIS_T)
+                kept = self.q[self.cand[rows[part]], None]
+                abd, pip, dip = (kept[..., DOF_INDEX[f"{f}_{d}"]] for d in ("abd", "pip", "dip"))
+                axis = finger_distal_axis(self.model, f, abd, mcp[part], pip, dip, AXIS_T)
+                pts[part] = transform_groups(self.wrist[self.cand[rows[part]]], axis)
         # The sign of the gap steers the bisection, its value near zero the secant: the least
         # sdf need be exact only at or above the radius.
         floor = self.radius[rows, None]
