@@ -10,6 +10,7 @@ axis to the nearest surface point.
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass, replace
 
 import bpy
@@ -19,7 +20,7 @@ from mathutils.bvhtree import BVHTree
 
 from .blender import physics, pose, results, target as targets, transaction
 from .errors import HandshapeError
-from .solver import DOF_NAMES, hold, kinematics, progress
+from .solver import DOF_NAMES, hold, hold_mujoco, kinematics, progress
 
 AXIS_SAMPLES = 9  # points along a capsule's axis where its distance to the object is measured
 
@@ -71,15 +72,36 @@ def _friction(friction):
     return mu
 
 
-def simulate_segments(hand, target, segments, friction, engine=physics.ENGINE, keep_frames=False, space=None):
+BACKENDS = ("bullet", "mujoco")
+
+
+def backend():
+    """The engine Test Grip runs in: Blender's Bullet by default, MuJoCo (solver/hold_mujoco.py,
+    a prototype) when the environment variable HANDSHAPE_PHYSICS is "mujoco"."""
+    name = os.environ.get("HANDSHAPE_PHYSICS", "bullet").lower()
+    if name not in BACKENDS:
+        raise HandshapeError(f"HANDSHAPE_PHYSICS={name!r}: use {' or '.join(BACKENDS)}")
+    return name
+
+
+def _simulator(engine):
+    """(simulate, engine settings): an Engine's own engine, else backend()'s defaults."""
+    if isinstance(engine, hold_mujoco.Engine) or (engine is None and backend() == "mujoco"):
+        return hold_mujoco.simulate, engine or hold_mujoco.ENGINE
+    return physics.simulate, engine or physics.ENGINE
+
+
+def simulate_segments(hand, target, segments, friction, engine=None, keep_frames=False, space=None):
     """The physics check of skin segments [(head, tail, radius)] (world) holding `target`; the
-    object's mass is measured in the hand's planning `space` (see _mass_properties)."""
+    object's mass is measured in the hand's planning `space` (see _mass_properties). `engine`:
+    physics.Engine (Bullet) or hold_mujoco.Engine (MuJoCo) settings; None, backend()'s."""
     bpy.context.view_layer.update()  # world matrices of objects moved since the last update
     verts, tris = _world_mesh(target)
     bvh = BVHTree.FromPolygons([tuple(v) for v in verts], [tuple(t) for t in tris])
     centre, volume = _mass_properties(hand, target, space)
     capsules = _capsules(segments, bvh)  # none touching: the object falls, and the result says so
-    return physics.simulate(capsules, verts, tris, centre, volume, friction, engine, keep_frames)
+    simulate, engine = _simulator(engine)
+    return simulate(capsules, verts, tris, centre, volume, friction, engine, keep_frames)
 
 
 def placed_segments(model, angles, world, scale=1.0):

@@ -8,11 +8,13 @@ import pytest
 from blender_helpers import full_state, state_diff
 from handshape_addon import api, grip
 from handshape_addon.blender import physics
-from handshape_addon.solver import hold
+from handshape_addon.solver import hold, hold_mujoco
 
 PAD = 0.008  # skin radius of the test capsules
-# The settings the product uses, and finer ones: a known outcome must not depend on them.
-ENGINES = {"product": physics.ENGINE, "finer": physics.Engine(substeps=60, iterations=60)}
+# The settings the product uses, and finer ones: a known outcome must not depend on them. The
+# engine is grip.backend()'s (HANDSHAPE_PHYSICS=mujoco: MuJoCo's, at 1 ms and 0.5 ms steps).
+ENGINES = ({"product": hold_mujoco.ENGINE, "finer": hold_mujoco.Engine(timestep=5e-4)} if grip.backend() == "mujoco"
+           else {"product": physics.ENGINE, "finer": physics.Engine(substeps=60, iterations=60)})
 
 
 def capsule(point, axis=(0.0, 0.0, 1.0), length=0.02):
@@ -168,7 +170,7 @@ def test_a_ring_collides_as_its_convex_pieces_not_its_hull():
     bpy.ops.mesh.primitive_torus_add(major_radius=0.035, minor_radius=0.012, location=(0.3, 0.05, 0.0))
     ring = bpy.context.active_object
     rod = [(np.array([0.3, 0.05, -0.05]), np.array([0.3, 0.05, 0.05]), 0.012)]  # 11 mm inside the hole's rim
-    result = simulate(rod, ring, 0.5, physics.ENGINE)
+    result = simulate(rod, ring, 0.5, None)
     assert result.pads == 0
     sideways, along = result.directions[:4], result.directions[4:]
     assert all(shift < hold.MAX_SHIFT for shift, _ in sideways), result.directions
