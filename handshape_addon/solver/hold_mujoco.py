@@ -24,15 +24,18 @@ friction is the contact's (MuJoCo would otherwise take the larger of the two).
 
 Engine (ENGINE). Elliptic friction cones: the soft-finger limit surface is an ellipsoid in
 (tangential force, torsion) (Howe and Cutkosky 1996; Ciocarlie et al. 2007), which MuJoCo's
-elliptic cone is exactly, where a pyramid would be a polytope inside it. Newton's solver (the
-one for elliptic cones) to a tolerance of 1e-10, the implicitfast integrator, so the pad
-springs and dampers are integrated implicitly, and a 1 ms step (the pad spring's
-245 rad/s is 0.25 rad a step). Contacts are stiff (solref time constant CONTACT_TIME, fixed,
-not tied to the step, so a finer step simulates the same contact): the pads' springs are
-the compliance, not MuJoCo's contact softness. MuJoCo's friction is soft too: inside the
-cone, a contact lets the bodies slide at a speed proportional to the force it carries, a
-creep Coulomb friction does not have. The noslip solver (NOSLIP_ITERATIONS) removes that
-creep after each step, so what slips is what Coulomb's law lets slip.
+elliptic cone is exactly, where a pyramid is a polytope inside it (with pyramids 7 of 9
+benchmark pinches held, 9 with ellipses). Newton's solver (the one for elliptic cones) to a
+tolerance of 1e-10, and the implicitfast integrator, damping implicit. A 2 ms step: the pad
+spring's 245 rad/s is 0.49 rad a step, inside the explicit spring's stable 2; the benchmark
+holds the same grasps at 2, 1 and 0.5 ms, and the known cases are tested at 2 and 1 ms.
+Contacts are stiff, their solref time constant CONTACT_TIME fixed (not tied to the step, so
+a finer step simulates the same contact) at twice the step, MuJoCo's smallest advised: the
+pads' springs are the compliance, not the contact. MuJoCo's friction is soft too: inside the
+cone, a contact lets the bodies slide at a speed that grows with the force it carries, a
+creep Coulomb friction does not have (without noslip, a pinch turns at up to 15 degrees a
+second, as in Bullet). The noslip solver (Engine.noslip iterations) removes that creep after each
+step, so what slips is what Coulomb's law lets slip.
 """
 from __future__ import annotations
 
@@ -44,14 +47,14 @@ import numpy as np
 from . import hold
 from .convex import convex_pieces
 
-CONTACT_TIME = 0.004         # s, contacts' solref time constant (>= 2 steps at the coarsest step used)
+CONTACT_TIME = 0.004         # s, contacts' solref time constant: two of ENGINE's steps
 OBJECT, SKIN = 1, 2          # contact bits: a skin meets the object only
 FPS = 24                     # how often the object's pose is looked at (and kept, for keying)
 
 
 @dataclass(frozen=True)
 class Engine:
-    timestep: float = 1e-3
+    timestep: float = 2e-3
     noslip: int = 20             # noslip iterations (0: off)
     condim: int = 4              # 4: sliding and torsional friction; 6: rolling too; 3: sliding only
     impratio: float = 1.0
@@ -97,11 +100,11 @@ def _inertia(verts, tris, pieces, centre, mass):
         from scipy.spatial import ConvexHull
 
         hull = ConvexHull(np.vstack(pieces))
-        volume, inertia = solid_inertia(hull.points, _outward(hull), centre)
+        volume, inertia = solid_inertia(hull.points, outward_triangles(hull), centre)
     return inertia * mass / volume
 
 
-def _outward(hull):
+def outward_triangles(hull):
     """The hull's triangles wound outward."""
     tris = hull.simplices.copy()
     flip = np.einsum("ij,ij->i", np.cross(hull.points[tris[:, 1]] - hull.points[tris[:, 0]],

@@ -12,8 +12,8 @@ from handshape_addon.solver import hold, hold_mujoco
 
 PAD = 0.008  # skin radius of the test capsules
 # The settings the product uses, and finer ones: a known outcome must not depend on them. The
-# engine is grip.backend()'s (HANDSHAPE_PHYSICS=mujoco: MuJoCo's, at 1 ms and 0.5 ms steps).
-ENGINES = ({"product": hold_mujoco.ENGINE, "finer": hold_mujoco.Engine(timestep=5e-4)} if grip.backend() == "mujoco"
+# engine is grip.backend()'s (HANDSHAPE_PHYSICS=mujoco: MuJoCo's, at 2 ms and 1 ms steps).
+ENGINES = ({"product": hold_mujoco.ENGINE, "finer": hold_mujoco.Engine(timestep=1e-3)} if grip.backend() == "mujoco"
            else {"product": physics.ENGINE, "finer": physics.Engine(substeps=60, iterations=60)})
 
 
