@@ -49,6 +49,8 @@ from .convex import convex_pieces
 
 CONTACT_TIME = 0.004         # s, contacts' solref time constant: two of ENGINE's steps
 OBJECT, SKIN = 1, 2          # contact bits: a skin meets the object only
+VOLUME_MATCH = 0.1           # a mesh enclosing its solid's volume within this fraction has its own inertia
+GRID_CELLS = 24              # else its convex pieces' union is sampled on a grid of this many cells a side
 FPS = 24                     # how often the object's pose is looked at (and kept, for keying)
 
 
@@ -92,26 +94,34 @@ def solid_inertia(verts, tris, centre):
     return float(volume), inertia
 
 
-def _inertia(verts, tris, pieces, centre, mass):
-    """The object's inertia about its centre of mass, for its `mass`: its solid's, or (a mesh
-    that does not close) its hull's."""
-    volume, inertia = solid_inertia(verts, tris, centre)
-    if volume <= 0 or np.any(np.linalg.eigvalsh(inertia) <= 0):
-        from scipy.spatial import ConvexHull
+def pieces_inertia(pieces, centre, cells=GRID_CELLS):
+    """(volume, inertia per unit density about `centre`) of the union of the pieces' hulls, from
+    the centres of a cells^3 grid over their bounds inside any of them."""
+    from scipy.spatial import ConvexHull
 
-        hull = ConvexHull(np.vstack(pieces))
-        volume, inertia = solid_inertia(hull.points, outward_triangles(hull), centre)
-    return inertia * mass / volume
+    points = np.vstack(pieces)
+    low, high = points.min(axis=0), points.max(axis=0)
+    step = (high - low) / cells
+    axes = [low[k] + step[k] * (np.arange(cells) + 0.5) for k in range(3)]
+    grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+    inside = np.zeros(len(grid), bool)
+    for piece in pieces:
+        planes = ConvexHull(piece).equations
+        inside |= np.all(grid @ planes[:, :3].T + planes[:, 3] <= 0, axis=1)
+    r = grid[inside] - centre
+    cell = float(np.prod(step))
+    second = r.T @ r * cell
+    return cell * inside.sum(), np.trace(second) * np.eye(3) - second
 
 
-def outward_triangles(hull):
-    """The hull's triangles wound outward."""
-    tris = hull.simplices.copy()
-    flip = np.einsum("ij,ij->i", np.cross(hull.points[tris[:, 1]] - hull.points[tris[:, 0]],
-                                          hull.points[tris[:, 2]] - hull.points[tris[:, 0]]),
-                     hull.equations[:, :3]) < 0
-    tris[flip] = tris[flip][:, ::-1]
-    return tris
+def _inertia(verts, tris, pieces, centre, mass, volume):
+    """The object's inertia about its centre of mass, for its `mass`: its closed mesh's, or when
+    the mesh does not enclose its solid's `volume` (open, flipped, overlapping parts) that of
+    the union of the convex pieces it collides as."""
+    own, inertia = solid_inertia(verts, tris, centre)
+    if not abs(own - volume) <= VOLUME_MATCH * volume or np.any(np.linalg.eigvalsh(inertia) <= 0):
+        own, inertia = pieces_inertia(pieces, centre)
+    return inertia * mass / own
 
 
 def _quat_z_to(axis):
@@ -141,8 +151,9 @@ def _skin_geom(body, capsule, centre, mu, condim):
     return g
 
 
-def build(capsules, pieces, verts, tris, centre, mass, friction, engine=ENGINE):
-    """The MuJoCo model (MjModel) of the check: the object body first (body 1), then the pads."""
+def build(capsules, pieces, verts, tris, centre, volume, friction, engine=ENGINE):
+    """(MjModel of the check, how many pads): the object (body 1) of hold.DENSITY x `volume`,
+    its skins and pads."""
     import mujoco
 
     spec = mujoco.MjSpec()
@@ -161,8 +172,8 @@ def build(capsules, pieces, verts, tris, centre, mass, friction, engine=ENGINE):
     obj.name, obj.pos = "object", centre
     obj.add_freejoint()
     obj.explicitinertial = True
-    obj.mass = mass
-    inertia = _inertia(verts, tris, pieces, centre, mass)
+    obj.mass = mass = hold.DENSITY * volume
+    inertia = _inertia(verts, tris, pieces, centre, mass, volume)
     obj.fullinertia = [inertia[0, 0], inertia[1, 1], inertia[2, 2], inertia[0, 1], inertia[0, 2], inertia[1, 2]]
     obj.ipos = [0.0, 0.0, 0.0]
     for k, points in enumerate(pieces):
@@ -235,7 +246,7 @@ def simulate(capsules, verts, tris, centre, volume, friction, engine=ENGINE, kee
     capsules = [Capsule(np.asarray(c.head, float), np.asarray(c.tail, float), float(c.radius),
                         None if c.press is None else np.asarray(c.press, float)) for c in capsules]
     pieces = convex_pieces(verts, tris)
-    model, pads = build(capsules, pieces, verts, tris, centre, hold.DENSITY * volume, friction, engine)
+    model, pads = build(capsules, pieces, verts, tris, centre, volume, friction, engine)
     data = mujoco.MjData(model)
     frame_every = max(1, int(round(1.0 / (FPS * engine.timestep))))
     mujoco.mj_forward(model, data)

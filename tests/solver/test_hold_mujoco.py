@@ -15,10 +15,16 @@ ENGINES = [hm.ENGINE, hm.Engine(timestep=1e-3)]
 
 
 def hull_mesh(points):
+    """(points, their hull's triangles wound outward)."""
     from scipy.spatial import ConvexHull
 
     points = np.asarray(points, float)
-    return points, hm.outward_triangles(ConvexHull(points))
+    hull = ConvexHull(points)
+    tris = hull.simplices.copy()
+    normals = np.cross(points[tris[:, 1]] - points[tris[:, 0]], points[tris[:, 2]] - points[tris[:, 0]])
+    flip = np.einsum("ij,ij->i", normals, hull.equations[:, :3]) < 0
+    tris[flip] = tris[flip][:, ::-1]
+    return points, tris
 
 
 def box(dims=(0.04, 0.06, 0.08), centre=CENTRE):
@@ -72,10 +78,17 @@ def test_the_object_has_its_solids_inertia():
     a, b, c = 0.04, 0.06, 0.08
     assert np.diag(inertia) == pytest.approx(BOX_VOLUME / 12 * np.array([b * b + c * c, a * a + c * c, a * a + b * b]))
     assert np.abs(inertia - np.diag(np.diag(inertia))).max() < 1e-12
+    # A mesh that does not enclose its solid (here the box's faces wound inward): its pieces'.
+    grid_volume, grid_inertia = hm.pieces_inertia(convex_pieces(verts, tris[:, ::-1]), CENTRE)
+    assert grid_volume == pytest.approx(BOX_VOLUME, rel=1e-6)
+    assert grid_inertia == pytest.approx(inertia, rel=0.01, abs=1e-12)
+    model, _ = hm.build([], convex_pieces(verts, tris), verts, tris[:, ::-1], CENTRE, BOX_VOLUME, 0.5)
+    assert model.body_mass[1] == pytest.approx(hold.DENSITY * BOX_VOLUME)
+    assert sorted(model.body_inertia[1]) == pytest.approx(sorted(np.diag(inertia) * hold.DENSITY), rel=0.01)
 
 
 def test_pads_squeeze_with_their_spring_and_twist_with_the_soft_finger_torsion():
-    model, pads = hm.build(PINCH, convex_pieces(*box()), *box(), CENTRE, hold.DENSITY * BOX_VOLUME, 0.5)
+    model, pads = hm.build(PINCH, convex_pieces(*box()), *box(), CENTRE, BOX_VOLUME, 0.5)
     data = mujoco.MjData(model)
     for _ in range(250):
         mujoco.mj_step(model, data)
