@@ -100,3 +100,28 @@ def test_pads_squeeze_with_their_spring_and_twist_with_the_soft_finger_torsion()
     assert pads == 2 and normal / 2 == pytest.approx(hold.PAD_STIFFNESS * hold.PRESS, rel=0.05)
     assert hm.torsion_length(0.5, PAD) == pytest.approx(quality.torsional_coefficient(0.5))
     assert model.geom_friction[model.geom_priority > 0][:, 1] == pytest.approx(quality.torsional_coefficient(0.5))
+
+
+def test_a_pinch_slides_where_coulomb_says():
+    """Two pads squeezing with about 2.9 N each hold the box's 0.94 N along their faces from
+    mu = W / (2 f_n) = 0.16 on, and not below it."""
+    slides = simulate(PINCH, box(), BOX_VOLUME, 0.13, hm.ENGINE)
+    assert all(shift >= hold.MAX_SHIFT for shift, _ in slides.directions[2:]), slides.directions
+    assert simulate(PINCH, box(), BOX_VOLUME, 0.2, hm.ENGINE).holds
+
+
+def test_a_bar_turns_where_the_soft_finger_torsion_says():
+    """Two round pads (point contacts) pinch a 2 x 2 x 16 cm bar at L from its centre: gravity
+    across the bar turns it about the pads' line once W L exceeds the pads' torsion 2 gamma f_n,
+    at L = 21 mm for mu = 0.5."""
+    dims = (0.02, 0.02, 0.16)
+
+    def pinch_at(offset):
+        return [hm.Capsule(CENTRE + [side * (0.01 + PAD), 0.0, offset], CENTRE + [side * (0.01 + PAD), 0.0, offset],
+                           PAD, np.array([-side * hold.PRESS, 0.0, 0.0])) for side in (1, -1)]
+
+    near = simulate(pinch_at(0.012), box(dims), float(np.prod(dims)), 0.5, hm.ENGINE)
+    assert near.holds, near.directions
+    far = simulate(pinch_at(0.032), box(dims), float(np.prod(dims)), 0.5, hm.ENGINE)
+    assert far.held == [True, True, False, False, True, True], far.directions
+    assert all(turn >= hold.MAX_TURN for _, turn in far.directions[2:4])
