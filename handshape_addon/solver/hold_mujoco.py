@@ -35,7 +35,16 @@ pads' springs are the compliance, not the contact. MuJoCo's friction is soft too
 cone, a contact lets the bodies slide at a speed that grows with the force it carries, a
 creep Coulomb friction does not have (without noslip, a pinch turns at up to 15 degrees a
 second, as in Bullet). The noslip solver (Engine.noslip iterations) removes that creep after each
-step, so what slips is what Coulomb's law lets slip.
+step, so what slips is what Coulomb's law lets slip (5, 20 and 50 iterations hold the same
+benchmark grasps).
+
+Measured (benchmarks/physics.py --engine bullet,mujoco, friction 0.5, the same planned poses):
+held in all six directions, Bullet / MuJoCo: PINCH 0/9 / 9/9, TRIPOD 1/9 / 9/9, FIVE_FINGER
+3/9 / 8/9, LATERAL 0/4 / 3/4, WRAP 6/6 / 6/6. The two MuJoCo slips are the grasps': a thin
+cylinder that five equal pad springs squeeze out (no balance with every pad between 1 and
+5 N), and a lateral pinch at the end of a box (3 cm from its centre of mass) whose weight
+needs 10-20 N pad forces. A box pinched with 2.9 N a pad slides below mu = 0.16, as Coulomb
+says; a bar pinched by two point pads turns beyond 2 gamma f_n / W (tests/solver).
 """
 from __future__ import annotations
 
