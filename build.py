@@ -1,14 +1,14 @@
 #!/usr/bin/env python3
-"""Build the extension zips with Blender's own builder, bundling scipy.
+"""Build the extension zips with Blender's own builder, bundling scipy and MuJoCo.
 
     python build.py                          all platforms
     python build.py --platform linux-x64     one (also windows-x64, macos-arm64)
 
-Downloads scipy wheels for Python 3.11 (Blender 4.2-5.0) and 3.13 (Blender 5.1+, Debian's
-4.3) into wheels/ (ignored by git), stages the source with a manifest that lists them, and
+Downloads scipy and mujoco-core wheels for Python 3.11 (Blender 4.2-5.0) and 3.13 (Blender
+5.1+, Debian's 4.3) into wheels/ (ignored by git), stages the source with a manifest that lists them, and
 runs `blender_ext.py build --split-platforms` from the bpy wheel, then validates each zip.
-numpy is never bundled: Blender ships it (1.26 up to 5.0, 2.x from 5.1), and scipy 1.15
-works with both.
+numpy is never bundled: Blender ships it (1.26 up to 5.0, 2.x from 5.1), and scipy 1.15 and
+mujoco-core 4.1 work with both.
 """
 from __future__ import annotations
 
@@ -22,12 +22,16 @@ import tomllib
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent
-SCIPY_VERSION = "1.15.3"
 PYTHON_VERSIONS = ("3.11", "3.13")
-PLATFORM_TAGS = {  # Blender platform -> pip --platform tag of the scipy wheel
-    "linux-x64": "manylinux_2_17_x86_64",
-    "windows-x64": "win_amd64",
-    "macos-arm64": "macosx_12_0_arm64",
+PLATFORMS = ("linux-x64", "windows-x64", "macos-arm64")
+# The wheels bundled per Blender platform: (version, pip --platform tag per platform). scipy for
+# the solver; MuJoCo's one compiled wheel (mujoco-core, the `mujoco` module; the `mujoco`
+# package itself only adds its viewer's dependencies) for Test Grip.
+BUNDLED = {
+    "scipy": ("1.15.3", {"linux-x64": "manylinux_2_17_x86_64", "windows-x64": "win_amd64",
+                         "macos-arm64": "macosx_12_0_arm64"}),
+    "mujoco-core": ("4.1.0", {"linux-x64": "manylinux_2_28_x86_64", "windows-x64": "win_amd64",
+                              "macos-arm64": "macosx_11_0_arm64"}),
 }
 WHEELS = ROOT / "wheels"
 STAGE = ROOT / "build" / "stage"
@@ -56,20 +60,21 @@ def blender_ext():
 def download_wheels(platform):
     WHEELS.mkdir(exist_ok=True)
     found = []
-    for py in PYTHON_VERSIONS:
-        tag = "cp" + py.replace(".", "")
-        pattern = f"scipy-{SCIPY_VERSION}-{tag}-{tag}-*{PLATFORM_TAGS[platform]}*.whl"
-        have = sorted(WHEELS.glob(pattern))
-        if not have:
-            print(f"downloading scipy {SCIPY_VERSION} for Python {py}, {platform}")
-            subprocess.run([sys.executable, "-m", "pip", "download", "-q", "--disable-pip-version-check",
-                            f"scipy=={SCIPY_VERSION}", "--no-deps", "--only-binary=:all:",
-                            "--python-version", py, "--platform", PLATFORM_TAGS[platform], "-d", str(WHEELS)],
-                           check=True)
+    for package, (version, tags) in BUNDLED.items():
+        for py in PYTHON_VERSIONS:
+            tag = "cp" + py.replace(".", "")
+            pattern = f"{package.replace('-', '_')}-{version}-{tag}-{tag}-*{tags[platform]}*.whl"
             have = sorted(WHEELS.glob(pattern))
-        if not have:
-            sys.exit(f"no scipy wheel matching {pattern} after download")
-        found.append(have[0])
+            if not have:
+                print(f"downloading {package} {version} for Python {py}, {platform}")
+                subprocess.run([sys.executable, "-m", "pip", "download", "-q", "--disable-pip-version-check",
+                                f"{package}=={version}", "--no-deps", "--only-binary=:all:",
+                                "--python-version", py, "--platform", tags[platform], "-d", str(WHEELS)],
+                               check=True)
+                have = sorted(WHEELS.glob(pattern))
+            if not have:
+                sys.exit(f"no {package} wheel matching {pattern} after download")
+            found.append(have[0])
     return found
 
 
@@ -100,10 +105,10 @@ def stage_source(platforms, wheels):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--platform", choices=sorted(PLATFORM_TAGS), action="append",
+    parser.add_argument("--platform", choices=sorted(PLATFORMS), action="append",
                         help="platform to build (repeatable; default: all)")
     args = parser.parse_args()
-    platforms = args.platform or list(PLATFORM_TAGS)
+    platforms = args.platform or list(PLATFORMS)
     wheels = [w for p in platforms for w in download_wheels(p)]
     stage_source(platforms, wheels)
     tool = blender_ext()

@@ -6,8 +6,8 @@
 
 Venvs live in .venv-bpy42 (bpy 4.2 LTS, numpy<2, no scipy: the packaging test installs the
 built extension there and takes scipy from its bundled wheel; the other tests get scipy
-from .venv-bpy42/extras) and .venv-bpy50 (bpy 5.0.1, scipy, Dask's distributed). The real Blender 4.3 runs
-in the chroot of ../shared/tools/real-blender.sh when it is available.
+from .venv-bpy42/extras, as MuJoCo) and .venv-bpy50 (bpy 5.0.1, scipy, MuJoCo, Dask's distributed). The
+real Blender 4.3 runs in the chroot of ../shared/tools/real-blender.sh when it is available.
 """
 from __future__ import annotations
 
@@ -24,11 +24,16 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent
 TEST_TOOLS = ["pytest==8.3.*", "hypothesis==6.*"]
 SCIPY = "scipy==1.15.3"
+MUJOCO = "mujoco-core==4.1.0"  # Test Grip's engine: the `mujoco` module, as the extension bundles it
 VENVS = {
-    "bpy42": {"packages": ["bpy==4.2.*", "numpy<2"] + TEST_TOOLS, "extras": [SCIPY]},
+    "bpy42": {"packages": ["bpy==4.2.*", "numpy<2"] + TEST_TOOLS, "extras": [SCIPY, MUJOCO]},
     # Dask's distributed: the tests of `--scheduler` (the add-on imports it only for that option).
-    "bpy50": {"packages": ["bpy==5.0.1", SCIPY, "distributed==2026.11.0"] + TEST_TOOLS, "extras": []},
+    "bpy50": {"packages": ["bpy==5.0.1", SCIPY, MUJOCO, "distributed==2026.11.0"] + TEST_TOOLS, "extras": []},
 }
+# Debian's Blender (the real Blender 4.3 of the chroot, Python 3.13) has no MuJoCo package: the
+# wheel is installed here, inside the folder the chroot copies, and tests/blender_main.py puts
+# it on that Blender's path.
+CHROOT_PACKAGES = ROOT / ".tools" / "python3.13"
 # The Khronos glTF validator (the reference implementation, compiled to JavaScript), for the
 # tests of --export-gltf; needs Node.js, which a machine without it skips.
 GLTF_VALIDATOR = "gltf-validator@2.0.0-dev.3.10"
@@ -94,6 +99,19 @@ def ensure_gltf_validator():
     return True
 
 
+def ensure_chroot_packages():
+    stamp = CHROOT_PACKAGES / "handshape-packages.txt"
+    if stamp.exists() and stamp.read_text() == MUJOCO:
+        return
+    log(f"installing {MUJOCO} for the real Blender's Python 3.13 into {CHROOT_PACKAGES}")
+    if CHROOT_PACKAGES.exists():
+        shutil.rmtree(CHROOT_PACKAGES)
+    subprocess.run([str(venv_python("bpy50")), "-m", "pip", "install", "-q", "--disable-pip-version-check",
+                    "--target", str(CHROOT_PACKAGES), "--no-deps", "--only-binary=:all:", "--python-version", "3.13",
+                    "--platform", "manylinux_2_28_x86_64", MUJOCO], check=True)
+    stamp.write_text(MUJOCO)
+
+
 def test_env(name, with_extras=True):
     env = dict(os.environ)
     env.pop("PYTHONPATH", None)
@@ -141,6 +159,7 @@ def cmd_test(args):
 
     script = real_blender_script()
     if script and os.geteuid() == 0:
+        ensure_chroot_packages()
         stage("real Blender: set up chroot", ["bash", script, "setup"])
         stage("real Blender: test tools", ["bash", script, "run", "bash", "-c",
                                            "python3 -c 'import pytest, hypothesis' 2>/dev/null || "

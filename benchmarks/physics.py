@@ -1,20 +1,22 @@
 """Test Grip benchmark (SPEC 11, issue 14): how many grasps hold, and how long a check takes.
 
-    HOME=/tmp/h .venv-bpy50/bin/python benchmarks/physics.py [--quick] [--friction 0.5] [--json out.json]
-        [--engine bullet,mujoco]
+    HOME=/tmp/h .venv-bpy50/bin/python benchmarks/physics.py [--quick] [--corpus] [--friction 0.5]
+        [--ranking EPSILON|HOLD] [--json out.json]
 
 Over the thesis matrix (box, cylinder, sphere x thin, medium, thick x pinch, tripod, five-finger),
 the lateral cases and the wrap primitives of benchmarks/wrap.py: each grasp is planned (or
 wrapped) as the operators do, then Test Grip runs on the posed hand. Prints, per grasp type,
 how many valid grasps held in all six directions and in how many directions on average, and
-the median time of one Test Grip (target: at most 2 s on 2 cores). With several engines
-(--engine, grip.BACKENDS), each simulates the same planned pose, one table per engine.
+the median time of one Test Grip (target: at most 2 s on 2 cores). `--corpus` adds the first
+mesh of each family of the messy corpus (benchmarks/corpus_meshes.py): every precision type
+that fits it, and a wrap. `--ranking HOLD` plans as the Hold ranking does (the top candidates
+simulated, the one that holds in the most directions posed).
 """
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
-import os
 import statistics
 import sys
 import time
@@ -24,9 +26,11 @@ import bpy
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import handshape_addon  # noqa: E402
 from handshape_addon import api  # noqa: E402
+from handshape_addon.errors import HandshapeError  # noqa: E402
 
 LOCATION = (0.3, 0.05, 0.0)
 SIZES = {"thin": (0.015, 0.02), "medium": (0.04, 0.045), "thick": (0.07, 0.07)}
@@ -55,53 +59,70 @@ def wrap_cases(quick):
     return cases[:2] if quick else cases
 
 
-def run_case(grasp, shape, dims, friction, engines):
+def run_case(grasp, shape, dims, friction, ranking):
     bpy.ops.wm.read_homefile(use_factory_startup=True)
     hand = api.add_hand()
-    target = api.add_object(shape=shape, dimensions=dims, location=LOCATION)
+    return grip_figures(hand, api.add_object(shape=shape, dimensions=dims, location=LOCATION), grasp, friction,
+                        ranking)
+
+
+def corpus_rows(friction, ranking):
+    """Every precision type that fits the first mesh of each corpus family, and its wrap."""
+    import corpus
+    from corpus_meshes import cases
+
+    firsts = [c for k, c in enumerate(cases()) if k == 0 or c.family != cases()[k - 1].family]
+    for case in firsts:
+        for grasp in ("PINCH", "TRIPOD", "FIVE_FINGER", "LATERAL", "WRAP"):
+            corpus.fresh_scene()
+            hand = api.add_hand()
+            with corpus.quiet():
+                target = case.build()
+            try:
+                figures = grip_figures(hand, target, grasp, friction, ranking)
+            except HandshapeError as exc:
+                if any(s in str(exc) for s in corpus.SIZE_REFUSALS):
+                    continue  # the type does not fit the object
+                figures = {"valid": False}
+            yield grasp, f"{case.name}", figures
+
+
+def grip_figures(hand, target, grasp, friction, ranking):
+    """Plan (or wrap) as the operators do, then Test Grip on the posed hand."""
     if grasp == "WRAP":
         api.wrap(hand, target)
         valid = True
     else:
-        valid = api.calculate(hand, target, grasp, friction=friction).valid
+        valid = api.calculate(hand, target, grasp, friction=friction, ranking=ranking).valid
     if not valid:
-        return {engine: {"valid": False} for engine in engines}
-    out = {}
-    for engine in engines:
-        os.environ["HANDSHAPE_PHYSICS"] = engine
-        t0 = time.perf_counter()
-        result = api.test_grip(hand, target, friction=friction)
-        out[engine] = {"valid": True, "holds": result.holds, "held": result.held_count,
-                       "seconds": time.perf_counter() - t0, "pads": result.pads, "directions": result.directions}
-    return out
+        return {"valid": False}
+    t0 = time.perf_counter()
+    result = api.test_grip(hand, target, friction=friction)
+    return {"valid": True, "holds": result.holds, "held": result.held_count, "seconds": time.perf_counter() - t0,
+            "pads": result.pads, "directions": result.directions}
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="a few cases only")
+    parser.add_argument("--corpus", action="store_true", help="also the first mesh of each corpus family")
     parser.add_argument("--friction", type=float, default=0.5)
+    parser.add_argument("--ranking", default="EPSILON", choices=("EPSILON", "CENTROID", "HOLD"))
     parser.add_argument("--json", help="write every case's figures here")
-    parser.add_argument("--engine", default="bullet", help="comma-separated engines, of bullet, mujoco")
     args = parser.parse_args()
-    engines = args.engine.split(",")
     handshape_addon.register()
     rows = []
-    for grasp, name, shape, dims in precision_cases(args.quick) + wrap_cases(args.quick):
-        for engine, figures in run_case(grasp, shape, dims, args.friction, engines).items():
-            row = {"grasp": grasp, "case": name, "engine": engine, **figures}
-            rows.append(row)
-            figures = (" ".join(f"{s * 1000:.0f}mm/{t:.0f}deg" for s, t in row["directions"])
-                       if row["valid"] else "no valid grasp")
-            print(f"{grasp:<12}{name:<22}{engine:<8}{'holds' if row.get('holds') else 'slips':<7}"
-                  f"{row.get('held', '-')!s:>3}/6 {row.get('seconds', 0.0):5.2f} s  {figures}", flush=True)
-    if args.json:
-        Path(args.json).write_text(json.dumps(rows, indent=1))
-    for engine in engines:
-        table([r for r in rows if r["engine"] == engine], f"{engine}, friction {args.friction:g}")
-
-
-def table(rows, title):
-    print(f"\n{title}\n{'grasp':<12}{'valid':>6}{'held 6/6':>10}{'mean dirs':>11}{'median s':>10}")
+    primitives = ((grasp, name, run_case(grasp, shape, dims, args.friction, args.ranking))
+                  for grasp, name, shape, dims in precision_cases(args.quick) + wrap_cases(args.quick))
+    corpus = corpus_rows(args.friction, args.ranking) if args.corpus else ()
+    for grasp, name, figures in itertools.chain(primitives, corpus):
+        row = {"grasp": grasp, "case": name, **figures}
+        rows.append(row)
+        figures = (" ".join(f"{s * 1000:.0f}mm/{t:.0f}deg" for s, t in row["directions"])
+                   if row["valid"] else "no valid grasp")
+        print(f"{grasp:<12}{name:<34}{'holds' if row.get('holds') else 'slips':<7}{row.get('held', '-')!s:>3}/6 "
+              f"{row.get('seconds', 0.0):5.2f} s  {figures}", flush=True)
+    print(f"\nfriction {args.friction:g}, ranking {args.ranking}\n{'grasp':<12}{'valid':>6}{'held 6/6':>10}{'mean dirs':>11}{'median s':>10}")
     for grasp in dict.fromkeys(r["grasp"] for r in rows):
         done = [r for r in rows if r["grasp"] == grasp and r["valid"]]
         held = sum(r["holds"] for r in done)
@@ -110,6 +131,8 @@ def table(rows, title):
         print(f"{grasp:<12}{len(done):>6}{held:>6} ({100 * held / max(len(done), 1):3.0f}%){mean:>9.1f}{median:>10.2f}")
     times = [r["seconds"] for r in rows if r["valid"]]
     print(f"all: median {statistics.median(times):.2f} s, slowest {max(times):.2f} s per Test Grip")
+    if args.json:
+        Path(args.json).write_text(json.dumps(rows, indent=1))
 
 
 if __name__ == "__main__":

@@ -372,7 +372,7 @@ def wrap_steps(hand, target, approach="PALM_NORMAL", direction=(0.0, 0.0, -1.0),
 
 
 def test_grip(hand, target, friction=None, key_motion=False, context=None) -> grip.hold.HoldResult:
-    """The hand's current pose holding `target` in the rigid body world (SPEC 11; grip.check_grip);
+    """The hand's current pose holding `target` in the physics check (SPEC 11, MuJoCo; grip.check_grip);
     a character's as the solver's capsules of its hand (characters.grip_pose)."""
     context = _context(context)
     if characters.is_character(hand):

@@ -1,5 +1,5 @@
 """Test Grip (SPEC 11): does the hand's grasp hold its object? `api.test_grip` and the HOLD
-ranking call this; the simulation is blender/physics.py's, the protocol solver/hold.py's.
+ranking call this; the simulation is solver/hold_mujoco.py's (MuJoCo), the protocol solver/hold.py's.
 
 The hand's skin capsules come from its current pose (or, for a planned candidate, from the
 solver's kinematics at the candidate's pose, without posing the rig); a character's are the
@@ -10,7 +10,6 @@ axis to the nearest surface point.
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import dataclass, replace
 
 import bpy
@@ -18,7 +17,7 @@ import numpy as np
 from mathutils import Matrix, Vector
 from mathutils.bvhtree import BVHTree
 
-from .blender import physics, pose, results, target as targets, transaction
+from .blender import pose, results, target as targets, transaction
 from .errors import HandshapeError
 from .solver import DOF_NAMES, hold, hold_mujoco, kinematics, progress
 
@@ -32,7 +31,7 @@ def _world_mesh(target):
 
 
 def _capsules(segments, bvh):
-    """physics.Capsule per (head, tail, radius) in world space, pads pressed."""
+    """hold_mujoco.Capsule per (head, tail, radius) in world space, pads pressed."""
     out = []
     for head, tail, radius in segments:
         head, tail = np.asarray(head, float), np.asarray(tail, float)
@@ -43,7 +42,7 @@ def _capsules(segments, bvh):
             gap, inward = hold.pad_press(axis, np.array([tuple(n) for n in nearest]), radius)
             if gap <= hold.TOUCH:
                 press = inward * (gap + hold.PRESS)  # from where it is to 1 mm inside
-        out.append(physics.Capsule(head, tail, float(radius), press))
+        out.append(hold_mujoco.Capsule(head, tail, float(radius), press))
     return out
 
 
@@ -72,36 +71,22 @@ def _friction(friction):
     return mu
 
 
-BACKENDS = ("bullet", "mujoco")
-
-
-def backend():
-    """The engine Test Grip runs in: Blender's Bullet by default, MuJoCo (solver/hold_mujoco.py,
-    a prototype) when the environment variable HANDSHAPE_PHYSICS is "mujoco"."""
-    name = os.environ.get("HANDSHAPE_PHYSICS", "bullet").lower()
-    if name not in BACKENDS:
-        raise HandshapeError(f"HANDSHAPE_PHYSICS={name!r}: use {' or '.join(BACKENDS)}")
-    return name
-
-
-def _simulator(engine):
-    """(simulate, engine settings): an Engine's own engine, else backend()'s defaults."""
-    if isinstance(engine, hold_mujoco.Engine) or (engine is None and backend() == "mujoco"):
-        return hold_mujoco.simulate, engine or hold_mujoco.ENGINE
-    return physics.simulate, engine or physics.ENGINE
-
-
 def simulate_segments(hand, target, segments, friction, engine=None, keep_frames=False, space=None):
     """The physics check of skin segments [(head, tail, radius)] (world) holding `target`; the
-    object's mass is measured in the hand's planning `space` (see _mass_properties). `engine`:
-    physics.Engine (Bullet) or hold_mujoco.Engine (MuJoCo) settings; None, backend()'s."""
+    object's mass is measured in the hand's planning `space` (see _mass_properties); `engine`,
+    the simulation's settings (hold_mujoco.Engine; None, the product's)."""
+    try:
+        import mujoco  # noqa: F401
+    except ImportError as exc:
+        raise HandshapeError(f"Test Grip runs in MuJoCo, which the extension's zip bundles, and it cannot be imported "
+                             f"here ({exc}): install Handshape from its zip") from exc
     bpy.context.view_layer.update()  # world matrices of objects moved since the last update
     verts, tris = _world_mesh(target)
     bvh = BVHTree.FromPolygons([tuple(v) for v in verts], [tuple(t) for t in tris])
     centre, volume = _mass_properties(hand, target, space)
     capsules = _capsules(segments, bvh)  # none touching: the object falls, and the result says so
-    simulate, engine = _simulator(engine)
-    return simulate(capsules, verts, tris, centre, volume, friction, engine, keep_frames)
+    return hold_mujoco.simulate(capsules, verts, tris, centre, volume, friction, engine or hold_mujoco.ENGINE,
+                                keep_frames)
 
 
 def placed_segments(model, angles, world, scale=1.0):

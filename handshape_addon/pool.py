@@ -31,7 +31,11 @@ def launcher(module, call):
     this bpy module, or this Blender binary in the background."""
     package = __package__
     root = str(Path(__file__).resolve().parents[1])
-    code = f"import sys; sys.path.insert(0, {root!r}); import {package}.{module} as m; m.{call}"
+    # Where this process found the rest (MuJoCo in a folder a script put on its path): a Blender
+    # started with --factory-startup ignores PYTHONPATH and looks only in its own folders.
+    found = [p for p in sys.path if p and os.path.isdir(p)]
+    code = (f"import sys; sys.path.insert(0, {root!r}); sys.path += [p for p in {found!r} if p not in sys.path]; "
+            f"import {package}.{module} as m; m.{call}")
     bpy = sys.modules.get("bpy")
     binary = bpy.app.binary_path if bpy is not None else ""
     if not binary:

@@ -3,8 +3,13 @@ on the Handshape tab (clicked with xdotool: tabs have no API). Used for docs/sid
 
     ../shared/tools/real-blender.sh shot scripts/sidebar_shot.py docs/sidebar.png 28
 """
+import os
 import sys
 sys.path.insert(0, "/project")
+# MuJoCo for Debian's Blender, which run.py installs into the checkout (Test Grip runs in it).
+_packages = f"/project/.tools/python{sys.version_info.major}.{sys.version_info.minor}"
+if os.path.isdir(_packages):
+    sys.path.append(_packages)
 import bpy
 import handshape_addon
 handshape_addon.register()

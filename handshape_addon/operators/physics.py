@@ -14,7 +14,7 @@ def direction_figures(shifts, turns):
 
 
 class HANDSHAPE_OT_test_grip(ApiOperator, bpy.types.Operator):
-    """Simulate the hand's current grasp in Blender's rigid body world: gravity along +-x, +-y, +-z for a second
+    """Simulate the hand's current grasp in MuJoCo: gravity along +-x, +-y, +-z for a second
     each; it holds when the object moves less than 2 cm and turns less than 15 degrees"""
 
     bl_idname = "handshape.test_grip"

@@ -1,4 +1,4 @@
-"""An approximate convex decomposition of a triangle mesh, for the physics check: Bullet
+"""An approximate convex decomposition of a triangle mesh, for the physics check: MuJoCo
 collides a mesh as its convex hull, so a mug would be a solid lump with no handle hole.
 
 Each loose part is one piece if it is convex within CONCAVITY (no surface point deeper than

@@ -1,5 +1,5 @@
 """Does a grasp hold? The protocol of the physics check (SPEC 11) and what it measures; the
-simulation itself runs in Blender's rigid body world (blender/physics.py).
+simulation itself runs in MuJoCo (solver/hold_mujoco.py).
 
 The object is a free body of density 500 kg/m3 between the hand's skin capsules. The pads
 first squeeze it for a quarter of a second without gravity, so it settles where their
@@ -9,14 +9,13 @@ along +x, -x, +y, -y, +z and -z of the world in turn, one second each from rest;
 holds when the object's centre of mass moves less than 2 cm and it turns less than 15 degrees
 (DexGraspNet's directions, DexGraspBench's thresholds).
 
-Squeeze. Bullet's contacts are rigid: a skin fixed 1 mm inside the object meets another
-fixed 1 mm inside on the other side, the solver cannot separate both, and the normal impulse
-it settles on grows with the iterations and the substeps, so whether a pinch at friction
-0.05 holds flips from one setting to the next. So a touching skin (a pad) is a body of its
-own, held at its place by stiff locks across its contact normal and by a spring along it
-whose rest position is pressed 1 mm into the object: the object pushes the pad back to its
-surface and the spring squeezes with PAD_STIFFNESS x 1 mm, a force the engine's settings do
-not change. The other skins are fixed.
+Squeeze. Two skins fixed 1 mm inside the object on either side would squeeze it with
+whatever force the engine's contact stiffness and step make of that overlap, so a pinch at
+friction 0.05 would hold or slip from one setting to the next. So a touching skin (a pad)
+is a body of its own on a slide joint along its contact normal, with a spring whose rest
+position is pressed 1 mm into the object: the object pushes the pad back to its surface and
+the spring squeezes with PAD_STIFFNESS x 1 mm, a force the engine's settings do not change.
+The other skins are fixed.
 """
 from __future__ import annotations
 

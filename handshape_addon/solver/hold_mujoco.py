@@ -1,5 +1,8 @@
-"""The physics check (SPEC 11) in MuJoCo: the same protocol and result as blender/physics.py
-(Bullet), without Blender. Only numpy, scipy and mujoco are imported.
+"""The physics check (SPEC 11) in MuJoCo, without Blender: only numpy, scipy and mujoco
+(bundled with the extension: mujoco-core, its one compiled wheel per platform) are imported.
+Blender's own rigid body world (Bullet) was the engine before: its contacts are points with
+no torsional friction, so a pinch turned about the line between its pads, and its iterative
+joint locks let the object creep; it held 4 of the 31 benchmark grasps that MuJoCo holds 29 of.
 
 Bodies. The object is one free body at its centre of mass, of mass DENSITY x volume and
 the inertia of its solid (from its closed triangles), collided as its convex pieces
@@ -34,13 +37,13 @@ a finer step simulates the same contact) at twice the step, MuJoCo's smallest ad
 pads' springs are the compliance, not the contact. MuJoCo's friction is soft too: inside the
 cone, a contact lets the bodies slide at a speed that grows with the force it carries, a
 creep Coulomb friction does not have (without noslip, a pinch turns at up to 15 degrees a
-second, as in Bullet). The noslip solver (Engine.noslip iterations) removes that creep after each
+second). The noslip solver (Engine.noslip iterations) removes that creep after each
 step, so what slips is what Coulomb's law lets slip (5, 20 and 50 iterations hold the same
 benchmark grasps).
 
-Measured (benchmarks/physics.py --engine bullet,mujoco, friction 0.5, the same planned poses):
-held in all six directions, Bullet / MuJoCo: PINCH 0/9 / 9/9, TRIPOD 1/9 / 9/9, FIVE_FINGER
-3/9 / 8/9, LATERAL 0/4 / 3/4, WRAP 6/6 / 6/6. The two MuJoCo slips are the grasps': a thin
+Measured (benchmarks/physics.py, friction 0.5; Bullet on the same planned poses before it was
+replaced): held in all six directions, Bullet / MuJoCo: PINCH 0/9 / 9/9, TRIPOD 1/9 / 9/9,
+FIVE_FINGER 3/9 / 8/9, LATERAL 0/4 / 3/4, WRAP 6/6 / 6/6. The two MuJoCo slips are the grasps': a thin
 cylinder that five equal pad springs squeeze out (no balance with every pad between 1 and
 5 N), and a lateral pinch at the end of a box (3 cm from its centre of mass) whose weight
 needs 10-20 N pad forces. A box pinched with 2.9 N a pad slides below mu = 0.16, as Coulomb

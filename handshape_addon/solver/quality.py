@@ -34,7 +34,7 @@ Contact models for epsilon (`contact`)
           that of a Hertzian patch with Coulomb friction over it (Johnson, Contact Mechanics,
           eq. 7.25): gamma = 3 pi / 16 * mu * a, with the patch radius a = sqrt(2 R d) of a
           pad of skin radius R = 8 mm (the fingertips' 7.5-9.5 mm at HL 0.19) pressed d = 1 mm
-          (the press of the physics check, SPEC 11): a = 4 mm, gamma = 0.74 mm at mu = 0.5.
+          (the press of the physics check, SPEC 11): a = 4 mm, gamma = 1.18 mm at mu = 0.5.
           The default: the planner's contacts are all skin pads.
 """
 from __future__ import annotations

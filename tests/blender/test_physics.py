@@ -7,14 +7,11 @@ import pytest
 
 from blender_helpers import full_state, state_diff
 from handshape_addon import api, grip
-from handshape_addon.blender import physics
 from handshape_addon.solver import hold, hold_mujoco
 
 PAD = 0.008  # skin radius of the test capsules
-# The settings the product uses, and finer ones: a known outcome must not depend on them. The
-# engine is grip.backend()'s (HANDSHAPE_PHYSICS=mujoco: MuJoCo's, at 2 ms and 1 ms steps).
-ENGINES = ({"product": hold_mujoco.ENGINE, "finer": hold_mujoco.Engine(timestep=1e-3)} if grip.backend() == "mujoco"
-           else {"product": physics.ENGINE, "finer": physics.Engine(substeps=60, iterations=60)})
+# The settings the product uses, and a step half as long: a known outcome must not depend on them.
+ENGINES = {"product": hold_mujoco.ENGINE, "finer": hold_mujoco.Engine(timestep=hold_mujoco.ENGINE.timestep / 2)}
 
 
 def capsule(point, axis=(0.0, 0.0, 1.0), length=0.02):

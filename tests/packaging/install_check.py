@@ -9,7 +9,8 @@ import sys
 zip_path = sys.argv[1]
 import bpy  # noqa: E402
 
-assert importlib.util.find_spec("scipy") is None, "this Python already has scipy: the check would prove nothing"
+for bundled in ("scipy", "mujoco"):
+    assert importlib.util.find_spec(bundled) is None, f"this Python has {bundled}: the check would prove nothing"
 result = bpy.ops.extensions.package_install_files(repo="user_default", filepath=zip_path, enable_on_install=True)
 print("install:", result)
 assert result == {"FINISHED"}, result
@@ -32,6 +33,16 @@ assert hand.name == "Hand.L" and len(hand.data.bones) == 20
 api = importlib.import_module("bl_ext.user_default.handshape.handshape_addon.api")
 api.set_joint_angles(hand, {"index_pip": 90})
 assert abs(api.get_joint_angles(hand)["index_dip"] - 60) < 0.5
+import mujoco  # noqa: E402
+
+print("mujoco:", mujoco.__version__, mujoco.__file__)
+assert "extensions" in mujoco.__file__, mujoco.__file__
+api.reset_pose(hand)
+box = api.add_object(shape="BOX", dimensions=(0.04, 0.06, 0.08), location=(0.3, 0.05, 0.0))
+assert api.calculate(hand, box, "PINCH").valid
+held = api.test_grip(hand, box)
+print("test grip:", held.held_count, "of 6 directions held")
+assert held.holds, held.directions
 prefs = bpy.context.preferences.addons["bl_ext.user_default.handshape"].preferences
 prefs.hand_length, prefs.side, prefs.frame_end = 0.17, "LEFT", 55
 bpy.ops.wm.read_homefile(use_factory_startup=False)

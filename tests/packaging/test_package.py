@@ -36,13 +36,14 @@ def test_zip_contents():
     assert "blender_manifest.toml" in names and "__init__.py" in names
     assert "rigs/human_hand.toml" in names and "handshape_addon/solver/kinematics.py" in names
     wheels = [n for n in names if n.endswith(".whl")]
-    assert sorted(w.split("-")[2] for w in wheels) == ["cp311", "cp313"]
-    assert all("scipy-" in w and "x86_64" in w for w in wheels)
+    assert sorted((w.split("/")[-1].split("-")[0], w.split("-")[2]) for w in wheels) == [
+        ("mujoco_core", "cp311"), ("mujoco_core", "cp313"), ("scipy", "cp311"), ("scipy", "cp313")]
+    assert all("x86_64" in w for w in wheels)
     assert not any(n.startswith(("tests/", ".ci/", "docs/", "scripts/", "wheels/numpy")) for n in names)
     assert not any("numpy" in n for n in names)
 
 
-def test_zip_installs_without_scipy_and_works():
+def test_zip_installs_without_scipy_or_mujoco_and_works():
     home = tempfile.mkdtemp(prefix="handshape-install-home-")
     env = dict(os.environ, HOME=home, BLENDER_USER_RESOURCES=home)
     env.pop("PYTHONPATH", None)
