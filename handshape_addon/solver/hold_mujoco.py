@@ -9,8 +9,12 @@ the inertia of its solid (from its closed triangles), collided as its convex pie
 (convex.convex_pieces), one mesh geom each, which MuJoCo collides as its hull. A skin that
 does not touch is a capsule fixed in the world. A touching skin (a pad, Capsule.press set)
 is a capsule on a body of PAD_MASS with one slide joint along its press direction: it starts
-touching the surface and the joint's spring (hold.PAD_STIFFNESS) has its rest position
-hold.PRESS further in, so it squeezes with 3 N whatever the engine's settings. The pads'
+touching the surface and the joint's spring has its rest position hold.PRESS further in, so
+it squeezes with its stiffness x 1 mm whatever the engine's settings. The stiffnesses are the
+balanced squeeze's (balance_pads, hold.pad_forces): each pad's normal force N_i of a set with
+zero net force and torque on the object about its centre of mass, from where the pad touches
+(MuJoCo's own distance to the object's pieces) and its press direction, mean
+hold.PAD_STIFFNESS x PRESS (3 N); equal 3 N when no such set exists. The pads'
 springs are critically damped (the fingertip pulp is a heavily damped, viscoelastic
 material: Pawluk and Howe 1999), and the hand carries its own fingers' weight (gravcomp):
 gravity acts on the object only. Skins meet the object only, never each other.
@@ -43,9 +47,12 @@ benchmark grasps).
 
 Measured (benchmarks/physics.py, friction 0.5; Bullet on the same planned poses before it was
 replaced): held in all six directions, Bullet / MuJoCo: PINCH 0/9 / 9/9, TRIPOD 1/9 / 9/9,
-FIVE_FINGER 3/9 / 8/9, LATERAL 0/4 / 3/4, WRAP 6/6 / 6/6. The two MuJoCo slips are the grasps': a thin
-cylinder that five equal pad springs squeeze out (no balance with every pad between 1 and
-5 N), and a lateral pinch at the end of a box (3 cm from its centre of mass) whose weight
+FIVE_FINGER 3/9 / 8/9, LATERAL 0/4 / 3/4, WRAP 6/6 / 6/6. With --corpus, equal 3 N pads /
+balanced pads: PINCH 20/21 / 20/21, TRIPOD 19/21 / 21/21, FIVE_FINGER 20/21 / 21/21, LATERAL
+11/12 / 11/12, WRAP 18/18 / 18/18; none that held slips. Balancing holds the thin cylinder that
+five equal springs turned out of the hand in the settle (83 degrees), a cone's tripod and a
+tripod of a six-hull soup. What still slips: a cone pinched near its tip (-z), and a
+lateral pinch at the end of a box (3 cm from its centre of mass) whose weight
 needs 10-20 N pad forces. A box pinched with 2.9 N a pad slides below mu = 0.16, as Coulomb
 says; a bar pinched by two point pads turns beyond 2 gamma f_n / W (tests/solver).
 """
@@ -63,6 +70,7 @@ CONTACT_TIME = 0.004         # s, contacts' solref time constant: two of ENGINE'
 OBJECT, SKIN = 1, 2          # contact bits: a skin meets the object only
 VOLUME_MATCH = 0.1           # a mesh enclosing its solid's volume within this fraction has its own inertia
 GRID_CELLS = 24              # else its convex pieces' union is sampled on a grid of this many cells a side
+PAD_REACH = 0.01             # metres: a pad's nearest object piece is looked for this far
 FPS = 24                     # how often the object's pose is looked at (and kept, for keying)
 
 
@@ -200,7 +208,7 @@ def build(capsules, pieces, verts, tris, centre, volume, friction, engine=ENGINE
         g.solref = [CONTACT_TIME, 1.0]
 
     damping = 2.0 * np.sqrt(hold.PAD_STIFFNESS * hold.PAD_MASS)  # critical
-    pads = 0
+    inwards = []
     for cap in capsules:
         middle = (cap.head + cap.tail) / 2
         if cap.press is None:
@@ -210,19 +218,58 @@ def build(capsules, pieces, verts, tris, centre, volume, friction, engine=ENGINE
         inward = press / np.linalg.norm(press)
         touching = middle + press - inward * hold.PRESS  # where it meets the surface
         pad = spec.worldbody.add_body()
-        pad.name, pad.pos = f"pad{pads}", touching
+        pad.name, pad.pos = f"pad{len(inwards)}", touching
         pad.gravcomp = 1.0
         pad.explicitinertial = True
         pad.mass = hold.PAD_MASS
         pad.inertia = [1e-6, 1e-6, 1e-6]
         j = pad.add_joint()
-        j.type, j.axis = mujoco.mjtJoint.mjJNT_SLIDE, inward
+        j.name, j.type, j.axis = f"pad{len(inwards)}", mujoco.mjtJoint.mjJNT_SLIDE, inward
         j.springref = hold.PRESS
         j.stiffness = [hold.PAD_STIFFNESS, 0.0, 0.0]  # linear (the other two: nonlinear terms)
         j.damping = [damping, 0.0, 0.0]
-        _skin_geom(pad, cap, [0.0, 0.0, 0.0], friction, engine.condim)
-        pads += 1
-    return spec.compile(), pads
+        _skin_geom(pad, cap, [0.0, 0.0, 0.0], friction, engine.condim).name = f"pad{len(inwards)}"
+        inwards.append(inward)
+    model = spec.compile()
+    if inwards:
+        balance_pads(model, np.array(inwards), friction)
+    return model, len(inwards)
+
+
+def pad_contacts(model, count):
+    """Per pad (geoms and joints named pad0, pad1, ...), where it touches the object at rest:
+    the middle of the shortest segment from its capsule to the nearest of the object's pieces
+    (MuJoCo's own distance, to the hull each piece collides as), world space; its capsule's
+    centre when no piece is within PAD_REACH."""
+    import mujoco
+
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    pieces = [g for g in range(model.ngeom) if model.geom_bodyid[g] == 1]
+    fromto, points = np.zeros(6), []
+    for k in range(count):
+        geom = model.geom(f"pad{k}").id
+        best, point = np.inf, data.geom_xpos[geom].copy()
+        for piece in pieces:
+            distance = mujoco.mj_geomDistance(model, data, geom, piece, PAD_REACH, fromto)
+            if distance < min(best, PAD_REACH):
+                best, point = distance, (fromto[:3] + fromto[3:]) / 2
+        points.append(point)
+    return np.array(points)
+
+
+def balance_pads(model, inwards, friction):
+    """Give each pad's spring the stiffness of its share of the balanced squeeze
+    (hold.pad_forces: normal forces N_i with zero net force and torque on the object, mean
+    PAD_STIFFNESS x PRESS), N_i / PRESS, critically damped; equal springs when no balanced set
+    exists (one pad, or not force closure). Returns the normal forces."""
+    forces, _, _ = hold.pad_forces(pad_contacts(model, len(inwards)), inwards, model.body_pos[1].copy(), friction)
+    for k, force in enumerate(forces):
+        joint = model.joint(f"pad{k}")
+        stiffness = force / hold.PRESS
+        model.jnt_stiffness[joint.id] = stiffness
+        model.dof_damping[model.jnt_dofadr[joint.id]] = 2.0 * np.sqrt(stiffness * hold.PAD_MASS)
+    return forces
 
 
 def _pose(data):
