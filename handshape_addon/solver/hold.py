@@ -106,7 +106,6 @@ def pad_press(axis_points, nearest_points, radius):
     return float(distances[k] - radius), offsets[k] / max(distances[k], 1e-12)
 
 
-
 def _tangents(normal):
     """Two unit vectors completing the unit `normal` to a right-handed frame."""
     helper = np.eye(3)[int(np.argmin(np.abs(normal)))]

@@ -172,8 +172,9 @@ def test_an_antipodal_pair_squeezes_equally_and_one_pad_or_no_closure_nominally(
     forces, _, balanced = hold.pad_forces([CENTRE + [0.02, 0.01, 0], CENTRE - [0.02, -0.01, 0]],
                                           [[-1.0, 0, 0], [1.0, 0, 0]], CENTRE, 0.5)
     assert balanced and forces == pytest.approx([NOMINAL, NOMINAL])
-    for points, normals in (([CENTRE + [0.02, 0, 0]], [[-1.0, 0, 0]]),  # one pad
-                            ([CENTRE + [0.02, 0, 0], CENTRE + [0, 0.03, 0]], [[-1.0, 0, 0], [0, -1.0, 0]])):  # adjacent faces
+    one_pad = ([CENTRE + [0.02, 0, 0]], [[-1.0, 0, 0]])
+    adjacent_faces = ([CENTRE + [0.02, 0, 0], CENTRE + [0, 0.03, 0]], [[-1.0, 0, 0], [0, -1.0, 0]])
+    for points, normals in (one_pad, adjacent_faces):
         forces, tangential, balanced = hold.pad_forces(points, normals, CENTRE, 0.5)
         assert not balanced and tangential is None and forces == pytest.approx([NOMINAL] * len(points))
 
