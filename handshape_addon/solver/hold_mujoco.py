@@ -63,7 +63,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import hold
+from . import hold, quality
 from .convex import convex_pieces
 
 CONTACT_TIME = 0.004         # s, contacts' solref time constant: two of ENGINE's steps
@@ -95,8 +95,9 @@ class Capsule:
 
 
 def torsion_length(mu, radius):
-    """MuJoCo's friction[1] of a skin of `radius`: gamma = 3 pi / 16 * mu * sqrt(2 R PRESS)."""
-    return 3.0 * np.pi / 16.0 * mu * np.sqrt(2.0 * radius * hold.PRESS)
+    """MuJoCo's friction[1] of a skin of `radius`: the soft-finger epsilon's torsional
+    coefficient for the patch of that skin pressed PRESS, a = sqrt(2 R PRESS)."""
+    return quality.torsional_coefficient(mu, np.sqrt(2.0 * radius * hold.PRESS))
 
 
 def solid_inertia(verts, tris, centre):
