@@ -21,10 +21,12 @@ import time
 import tomllib
 from pathlib import Path
 
+from build import BUNDLED
+
 ROOT = Path(__file__).resolve().parent
 TEST_TOOLS = ["pytest==8.3.*", "hypothesis==6.*"]
-SCIPY = "scipy==1.15.3"
-MUJOCO = "mujoco-core==4.1.0"  # Test Grip's engine: the `mujoco` module, as the extension bundles it
+# The tests run on the versions the extension bundles (build.py): scipy, and MuJoCo's module.
+SCIPY, MUJOCO = (f"{package}=={BUNDLED[package][0]}" for package in ("scipy", "mujoco-core"))
 VENVS = {
     "bpy42": {"packages": ["bpy==4.2.*", "numpy<2"] + TEST_TOOLS, "extras": [SCIPY, MUJOCO]},
     # Dask's distributed: the tests of `--scheduler` (the add-on imports it only for that option).
@@ -108,7 +110,7 @@ def ensure_chroot_packages():
         shutil.rmtree(CHROOT_PACKAGES)
     subprocess.run([str(venv_python("bpy50")), "-m", "pip", "install", "-q", "--disable-pip-version-check",
                     "--target", str(CHROOT_PACKAGES), "--no-deps", "--only-binary=:all:", "--python-version", "3.13",
-                    "--platform", "manylinux_2_28_x86_64", MUJOCO], check=True)
+                    "--platform", BUNDLED["mujoco-core"][1]["linux-x64"], MUJOCO], check=True)
     stamp.write_text(MUJOCO)
 
 

@@ -242,8 +242,12 @@ def selected(args):
         names = args.cases.split(",")
         chosen = [c for c in chosen if any(name in c.name for name in names)]
     if args.quick:
-        chosen = [c for k, c in enumerate(chosen) if k == 0 or c.family != chosen[k - 1].family]
+        chosen = first_of_each_family(chosen)
     return chosen[:args.limit] if args.limit else chosen
+
+
+def first_of_each_family(chosen):
+    return [c for k, c in enumerate(chosen) if k == 0 or c.family != chosen[k - 1].family]
 
 
 def main(argv):

@@ -71,8 +71,7 @@ def corpus_rows(friction, ranking):
     import corpus
     from corpus_meshes import cases
 
-    firsts = [c for k, c in enumerate(cases()) if k == 0 or c.family != cases()[k - 1].family]
-    for case in firsts:
+    for case in corpus.first_of_each_family(cases()):
         for grasp in ("PINCH", "TRIPOD", "FIVE_FINGER", "LATERAL", "WRAP"):
             corpus.fresh_scene()
             hand = api.add_hand()
@@ -84,7 +83,7 @@ def corpus_rows(friction, ranking):
                 if any(s in str(exc) for s in corpus.SIZE_REFUSALS):
                     continue  # the type does not fit the object
                 figures = {"valid": False}
-            yield grasp, f"{case.name}", figures
+            yield grasp, case.name, figures
 
 
 def grip_figures(hand, target, grasp, friction, ranking):
@@ -122,7 +121,8 @@ def main():
                    if row["valid"] else "no valid grasp")
         print(f"{grasp:<12}{name:<34}{'holds' if row.get('holds') else 'slips':<7}{row.get('held', '-')!s:>3}/6 "
               f"{row.get('seconds', 0.0):5.2f} s  {figures}", flush=True)
-    print(f"\nfriction {args.friction:g}, ranking {args.ranking}\n{'grasp':<12}{'valid':>6}{'held 6/6':>10}{'mean dirs':>11}{'median s':>10}")
+    print(f"\nfriction {args.friction:g}, ranking {args.ranking}")
+    print(f"{'grasp':<12}{'valid':>6}{'held 6/6':>10}{'mean dirs':>11}{'median s':>10}")
     for grasp in dict.fromkeys(r["grasp"] for r in rows):
         done = [r for r in rows if r["grasp"] == grasp and r["valid"]]
         held = sum(r["holds"] for r in done)
