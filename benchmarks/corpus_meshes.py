@@ -7,6 +7,8 @@ cli's OBJECT_IN_HAND_FRAME). Modifiers (Solidify, Displace, Decimate) stay live,
 planner reads the evaluated mesh. The generator is committed, never the meshes.
 """
 import math
+import subprocess
+import sys
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -35,8 +37,22 @@ class Case:
 
     def build(self):
         """The case's object, linked to the scene's collection."""
-        obj = _make_object(self.name, *self.recipe(np.random.default_rng(self.seed)), self.size)
-        return _round_trip(obj, self.reimport) if self.reimport else obj
+        if not self.reimport:
+            return self._make()
+        suffix = "glb" if self.reimport == "GLTF" else self.reimport.lower()
+        path = Path(tempfile.mkdtemp(prefix="handshape-corpus-")) / f"mesh.{suffix}"
+        if self.reimport in EXPORTED_IN_A_CHILD:
+            _export_in_a_child(self.name, path)
+        else:
+            obj = self._make()
+            _export(obj, self.reimport, path)
+            mesh = obj.data
+            bpy.data.objects.remove(obj)
+            bpy.data.meshes.remove(mesh)
+        return _import(self.name, self.reimport, path)
+
+    def _make(self):
+        return _make_object(self.name, *self.recipe(np.random.default_rng(self.seed)), self.size)
 
 
 def _make_object(name, verts, faces, modifiers, size):
@@ -61,27 +77,50 @@ def _make_object(name, verts, faces, modifiers, size):
     return obj
 
 
-def _round_trip(obj, fmt):
-    """Export `obj` alone (modifiers applied) to `fmt`, delete it and import the file instead."""
-    folder = Path(tempfile.mkdtemp(prefix="handshape-corpus-"))
-    path = str(folder / f"mesh.{'glb' if fmt == 'GLTF' else fmt.lower()}")
+# Blender 4.2's bpy module crashed (SIGSEGV) once in CI inside the glTF exporter's switch of the
+# window's scene, after hundreds of tests had run in the process; a fresh process had exported
+# 900 without one. So glTF is written by a new Blender, and a crash there says so.
+EXPORTED_IN_A_CHILD = ("GLTF",)
+
+
+def export_case(name, path):
+    """In a new Blender (`_export_in_a_child`): make case `name`'s object and write it to `path`."""
+    case = next(c for c in cases() if c.name == name)
+    _export(case._make(), case.reimport, str(path))
+
+
+def _export_in_a_child(name, path):
+    here = str(Path(__file__).resolve().parent)
+    # os._exit: the bpy 4.2 module can crash while Python tears it down, after the file is written.
+    code = (f"import os, sys; sys.path.insert(0, {here!r}); import corpus_meshes; "
+            f"corpus_meshes.export_case({name!r}, {str(path)!r}); sys.stdout.flush(); os._exit(0)")
+    binary = bpy.app.binary_path  # empty in the bpy module: its Python imports bpy
+    command = [binary, "-b", "--factory-startup", "--python-expr", code] if binary else [sys.executable, "-c", code]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=600)
+    if done.returncode != 0 or not path.exists():
+        tail = "\n".join((done.stdout + done.stderr).splitlines()[-12:])
+        raise RuntimeError(f"exporting {name} in a new Blender failed (exit {done.returncode}):\n{tail}")
+
+
+def _export(obj, fmt, path):
+    """Write `obj` alone, modifiers applied, as `fmt`."""
     for o in bpy.context.view_layer.objects:
         o.select_set(o is obj)
     bpy.context.view_layer.objects.active = obj
     if fmt == "GLTF":
-        bpy.ops.export_scene.gltf(filepath=path, export_format="GLB", use_selection=True, export_apply=True)
+        bpy.ops.export_scene.gltf(filepath=str(path), export_format="GLB", use_selection=True, export_apply=True)
     else:
         export = getattr(bpy.ops.wm, f"{fmt.lower()}_export")
-        export(filepath=path, export_selected_objects=True, apply_modifiers=True)
-    name = obj.name
-    mesh = obj.data
-    bpy.data.objects.remove(obj)
-    bpy.data.meshes.remove(mesh)
+        export(filepath=str(path), export_selected_objects=True, apply_modifiers=True)
+
+
+def _import(name, fmt, path):
+    """The one mesh object read from `path`, named `name`."""
     before = set(bpy.data.objects)
     if fmt == "GLTF":
-        bpy.ops.import_scene.gltf(filepath=path)
+        bpy.ops.import_scene.gltf(filepath=str(path))
     else:
-        getattr(bpy.ops.wm, f"{fmt.lower()}_import")(filepath=path)
+        getattr(bpy.ops.wm, f"{fmt.lower()}_import")(filepath=str(path))
     imported = [o for o in set(bpy.data.objects) - before if o.type == "MESH"]
     assert len(imported) == 1, f"{fmt} import of {name} gave {len(imported)} meshes"
     imported[0].name = name
