@@ -31,7 +31,7 @@ from .precision.refine import nearest_on_contact_segment, solve_finger, solve_th
 from .precision.results import PlanOptions, PlanResult
 from .precision.validate import evaluate
 from .progress import run, scaled
-from .surface import proxy_for
+from .grid_proxy import proxy_for
 from .tolerances import GAP_TOL
 from .wrap import SurfaceQuery
 from .wrap_keep import fingertip_gap

@@ -3,8 +3,9 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from handshape_addon.solver import mesh_surface
+from handshape_addon.solver.grid_proxy import GridProxy
 from handshape_addon.solver.mesh_surface import MeshSurface
-from handshape_addon.solver.surface import Box, Cylinder, GridProxy, Sphere
+from handshape_addon.solver.surface import Box, Cylinder, Sphere
 
 # Corners of the unit cube as bits (x, y, z) of the index, faces wound outward.
 CUBE_CORNERS = np.array([[(i >> 0) & 1, (i >> 1) & 1, (i >> 2) & 1] for i in range(8)], float) - 0.5
@@ -386,6 +387,22 @@ def test_the_search_proxy_of_an_open_box_knows_its_inside():
     outside = np.array([[0.0, 0.0, 0.05], [0.05, 0.0, 0.0]])
     assert (proxy.sdf(inside) < 0).all() and (proxy.sdf(outside) > 0).all()
     np.testing.assert_allclose(proxy.sdf(inside[:2]), mesh.sdf(inside[:2]), atol=2.5e-3)
+
+
+@pytest.mark.parametrize("shape", ["box", "sphere"])
+def test_the_search_proxy_is_within_a_fraction_of_a_millimetre_where_a_skin_can_touch(shape):
+    """Out to where a touching capsule's axis lies (its radius, up to 12 mm): on faces, at convex
+    edges and corners, and on a curved surface, near the shell and far from it."""
+    vertices, triangles = box_mesh(np.array([0.06, 0.04, 0.02])) if shape == "box" else uv_sphere(24, 48, 0.03)
+    mesh = MeshSurface(vertices, triangles)
+    proxy = GridProxy(mesh)
+    rng = np.random.default_rng(3)
+    points, normals = mesh.sample(4000, rng)
+    off = points + normals * rng.uniform(0, 12e-3, (len(points), 1))
+    exact = mesh.sdf(off)
+    error = np.abs(proxy.sdf(off) - exact)
+    assert np.percentile(error, 99) < 0.4e-3 and error.max() < 1e-3
+    assert np.percentile(error[exact > 6e-3], 99) < 0.4e-3
 
 
 def test_a_cap_triangulated_over_itself_is_measured_by_its_solid():

@@ -12,7 +12,7 @@ import numpy as np
 from ..errors import PlanningError
 from ..model import HandModel
 from ..progress import run, scaled
-from ..surface import proxy_for
+from ..grid_proxy import proxy_for
 from ..tolerances import opposition_limit
 from .contacts import GRASPS
 from .pairs import opposition_pairs
