@@ -32,12 +32,13 @@ from handshape_addon import cli  # noqa: E402
 
 TARGET_SPEEDUP = 1.8
 TARGET_PER_CORE = 5.0  # objects per second per core, 5k triangles, no previews
+TRIANGLES = 5120
 SUFFIXES = (".obj", ".stl", ".ply")
 SIZES = (0.03, 0.3, 2.0, 0.1)
 
 
 def make_meshes(folder, count):
-    """`count` meshes of 5120 triangles (an icosphere of 4 subdivisions, stretched or squared)."""
+    """`count` meshes of 5120 triangles (an icosphere of 5 subdivisions, stretched or squared)."""
     folder.mkdir(parents=True, exist_ok=True)
     sys.stdout.flush()
     saved, devnull = os.dup(1), os.open(os.devnull, os.O_WRONLY)
@@ -55,8 +56,9 @@ def _export_meshes(folder, count):
     for k in range(count):
         bpy.ops.wm.read_homefile(use_empty=True)
         size = SIZES[k % len(SIZES)]
-        bpy.ops.mesh.primitive_ico_sphere_add(subdivisions=4, radius=size / 2)
+        bpy.ops.mesh.primitive_ico_sphere_add(subdivisions=5, radius=size / 2)
         obj = bpy.context.active_object
+        assert len(obj.data.polygons) == TRIANGLES
         obj.scale = (1.0, 0.6 + 0.1 * (k % 4), 1.0 + 0.25 * (k % 3))
         if k % 2:
             obj.modifiers.new("square", "CAST").cast_type = "CUBOID"
