@@ -24,6 +24,9 @@ from pathlib import Path
 MARK = "\x1ehandshape-batch "
 STARTUP_TIMEOUT_S = 300.0  # a bpy or Blender start on a loaded machine
 LOG_TAIL = 3  # lines of a dead worker's output quoted in the object's error
+# What numerical libraries read for their thread count (OpenBLAS, OpenMP, MKL), and
+# solver/grid_proxy.py for its kd-tree queries.
+THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
 
 def launcher(module, call):
@@ -64,8 +67,9 @@ def last_lines(text, count=LOG_TAIL):
 class Worker:
     """One worker process; `run` grasps one object in it and returns its messages and an error."""
 
-    def __init__(self, command=None):
+    def __init__(self, command=None, threads=None):
         self.command = command or worker_command()
+        self.threads = threads
         self.process = None
         self.log = None
         self.log_start = 0
@@ -74,7 +78,8 @@ class Worker:
     def _start(self):
         self.log = tempfile.NamedTemporaryFile("w+", prefix="handshape-worker-", suffix=".log", delete=False)
         self.process = subprocess.Popen(self.command, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                        stderr=self.log, text=True, bufsize=1, start_new_session=True)
+                                        stderr=self.log, text=True, bufsize=1, start_new_session=True,
+                                        env=thread_budget(self.threads))
         self.messages = queue.Queue()
         threading.Thread(target=self._read, args=(self.process.stdout, self.messages), daemon=True).start()
         # bpy's start-up is no object's time: --timeout counts from the worker's first message.
@@ -177,6 +182,18 @@ def lines_of(task, messages, error):
     return lines
 
 
+def thread_budget(threads):
+    """The environment of a worker that may use `threads` threads (None: as many as it likes).
+    Each worker's BLAS and kd-tree queries would otherwise start a thread per core, and N
+    workers on N cores then fight over them: on two cores, two workers grasped 5.1 objects a
+    second, and 5.8-6.0 with one thread each. A budget the user set stays."""
+    env = dict(os.environ)
+    if threads is not None:
+        for name in THREAD_VARIABLES:
+            env.setdefault(name, str(threads))
+    return env
+
+
 def grasp_with(worker, task, timeout):
     messages, error = worker.run(task, timeout)
     return lines_of(task, messages, error)
@@ -190,7 +207,7 @@ def run_local(tasks, jobs, timeout):
 
     def work(task):
         if not hasattr(workers, "worker"):
-            workers.worker = Worker()
+            workers.worker = Worker(threads=max(1, (os.cpu_count() or 1) // jobs))
             with lock:
                 started.append(workers.worker)
         return grasp_with(workers.worker, task, timeout)

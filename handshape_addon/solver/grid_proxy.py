@@ -6,6 +6,7 @@ more per point than a trilinear look-up. Validation still asks the exact surface
 """
 from __future__ import annotations
 
+import os
 import weakref
 
 import numpy as np
@@ -29,6 +30,13 @@ EXACT_BAND = 14e-3           # metres from the shell: a touching capsule's axis 
 REGION_PROBES = 16           # nodes of a region off the shell that ask the solid
 MIXED_REGION_PROBES = 512    # when those disagree: the region runs through a hole
 EXACT_SAMPLE_BAND = 2e-3     # metres off the shell voxels: band nodes whose nearest sample the kd-tree finds
+
+
+def query_threads():
+    """Threads for the kd-tree's queries: every core (-1), unless the process was given a thread
+    budget the way numerical libraries are (OMP_NUM_THREADS: a batch worker, a Dask worker)."""
+    budget = os.environ.get("OMP_NUM_THREADS", "")
+    return int(budget) if budget.isdigit() and int(budget) > 0 else -1
 
 
 class GridProxy(Surface):
@@ -94,11 +102,11 @@ class GridProxy(Surface):
         flat = np.ravel_multi_index(nodes.T, self.shape)
         on_shell = shell.reshape(-1)[flat]
         sample_of_voxel = np.zeros(shell.size, np.intp)
-        sample_of_voxel[flat[on_shell]] = self.tree.query(xyz[on_shell], workers=-1)[1]
+        sample_of_voxel[flat[on_shell]] = self.tree.query(xyz[on_shell], workers=query_threads())[1]
         out = sample_of_voxel[np.ravel_multi_index(nearest_shell_voxel[:, nodes[:, 0], nodes[:, 1], nodes[:, 2]],
                                                    self.shape)]
         asked = close & ~on_shell
-        out[asked] = self.tree.query(xyz[asked], workers=-1)[1]
+        out[asked] = self.tree.query(xyz[asked], workers=query_threads())[1]
         return out
 
     def _inside_voxels(self, exact, shell):

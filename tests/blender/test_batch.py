@@ -19,7 +19,7 @@ import bpy
 import numpy as np
 import pytest
 
-from handshape_addon import cli
+from handshape_addon import cli, pool
 from handshape_addon.solver import DOF_NAMES
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -72,6 +72,15 @@ def test_option_parsing():
             cli.fit_range(bad)
     with pytest.raises(argparse.ArgumentTypeError, match="GRAB"):
         cli.grasp_types("PINCH,GRAB")
+
+
+def test_each_worker_gets_its_share_of_the_threads(monkeypatch):
+    for name in pool.THREAD_VARIABLES:
+        monkeypatch.delenv(name, raising=False)
+    assert all(pool.thread_budget(1)[name] == "1" for name in pool.THREAD_VARIABLES)
+    assert not any(name in pool.thread_budget(None) for name in pool.THREAD_VARIABLES)
+    monkeypatch.setenv("OMP_NUM_THREADS", "3")  # the user's budget stays
+    assert pool.thread_budget(1)["OMP_NUM_THREADS"] == "3"
 
 
 def _key(line):

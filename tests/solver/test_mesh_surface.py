@@ -3,7 +3,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from handshape_addon.solver import mesh_surface
-from handshape_addon.solver.grid_proxy import GridProxy
+from handshape_addon.solver.grid_proxy import GridProxy, query_threads
 from handshape_addon.solver.mesh_surface import MeshSurface
 from handshape_addon.solver.surface import Box, Cylinder, Sphere
 
@@ -403,6 +403,15 @@ def test_the_search_proxy_is_within_a_fraction_of_a_millimetre_where_a_skin_can_
     error = np.abs(proxy.sdf(off) - exact)
     assert np.percentile(error, 99) < 0.4e-3 and error.max() < 1e-3
     assert np.percentile(error[exact > 6e-3], 99) < 0.4e-3
+
+
+def test_the_proxy_keeps_to_a_thread_budget(monkeypatch):
+    monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
+    assert query_threads() == -1  # every core
+    monkeypatch.setenv("OMP_NUM_THREADS", "1")
+    assert query_threads() == 1
+    monkeypatch.setenv("OMP_NUM_THREADS", "many")
+    assert query_threads() == -1
 
 
 def test_a_cap_triangulated_over_itself_is_measured_by_its_solid():
