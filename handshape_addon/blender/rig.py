@@ -2,6 +2,8 @@
 EditBone references, cross the Edit Mode boundary)."""
 from __future__ import annotations
 
+from itertools import chain
+
 import bmesh
 import bpy
 import numpy as np
@@ -188,8 +190,8 @@ def _smooth_child(context, arm, name, verts, faces, materials, created):
     caller finishes the mesh (mesh.update) once it has written what else it needs."""
     mesh = bpy.data.meshes.new(name)
     created.append(mesh)
-    mesh.from_pydata(verts, [], faces)
-    mesh.polygons.foreach_set("use_smooth", [True] * len(mesh.polygons))
+    _fill_mesh(mesh, verts, faces)
+    mesh.polygons.foreach_set("use_smooth", np.ones(len(faces), bool))
     for material in materials:
         mesh.materials.append(material)
     obj = bpy.data.objects.new(name, mesh)
@@ -199,10 +201,26 @@ def _smooth_child(context, arm, name, verts, faces, materials, created):
     return mesh, obj
 
 
+def _fill_mesh(mesh, verts, faces):
+    """`mesh.from_pydata(verts, [], faces)` without its Python tuples: arrays straight into
+    foreach_set (through tuples, a hand's twenty meshes took a third of Add Hand)."""
+    if isinstance(faces, np.ndarray):
+        sizes, indices = np.full(len(faces), faces.shape[1], np.int32), faces.ravel()
+    else:
+        sizes = np.fromiter(map(len, faces), np.int32, len(faces))
+        indices = np.fromiter(chain.from_iterable(faces), np.int32)
+    mesh.vertices.add(len(verts))
+    mesh.vertices.foreach_set("co", np.asarray(verts, np.float32).ravel())
+    mesh.loops.add(int(sizes.sum()))
+    mesh.polygons.add(len(sizes))
+    mesh.polygons.foreach_set("loop_start", (np.cumsum(sizes) - sizes).astype(np.int32))
+    mesh.polygons.foreach_set("vertices", np.asarray(indices, np.int32))
+    mesh.update(calc_edges=True)
+
+
 def _add_skin(context, arm, spec, material, created):
     verts, faces = capsule_mesh(spec.length, spec.radius)
-    mesh, obj = _smooth_child(context, arm, f"{arm.name} skin {spec.name}", [tuple(v) for v in verts], faces,
-                              [material], created)
+    mesh, obj = _smooth_child(context, arm, f"{arm.name} skin {spec.name}", verts, faces, [material], created)
     mesh.update()
     obj.parent_type = "BONE"
     obj.parent_bone = spec.name
@@ -222,10 +240,9 @@ def _add_skin_mesh(context, arm, model, materials, created):
     """The smooth hand mesh, deformed by the armature (Preserve Volume: knuckles keep their
     roundness where a linear blend would pinch them), over the capsules."""
     built = hand_mesh(model)
-    mesh, obj = _smooth_child(context, arm, f"{arm.name} skin", built.verts.tolist(), built.faces.tolist(),
-                              materials, created)
+    mesh, obj = _smooth_child(context, arm, f"{arm.name} skin", built.verts, built.faces, materials, created)
     _write_weights(mesh, built.weights)
-    mesh.polygons.foreach_set("material_index", built.nail.astype(int).tolist())
+    mesh.polygons.foreach_set("material_index", built.nail.astype(np.int32))
     mesh.update()
     for segment in SEGMENTS:  # group i is column i of the weights
         obj.vertex_groups.new(name=rig_layout.bone_name(segment, model.side))
