@@ -89,6 +89,10 @@ def main():
     work = Path(tempfile.mkdtemp(prefix="handshape-bench-batch-"))
     make_meshes(work / "in", args.objects)
     make_meshes(work / "few", args.previews)
+    make_meshes(work / "warm", 1)
+    # Untimed: the first batch after a solver change builds its opposition library (seconds),
+    # which every later worker loads from disk; timing it would favour the runs after it.
+    warm = run(work / "warm", 1, work / "warm.jsonl")
     rows = [run(work / "in", jobs, work / f"jobs{jobs}.jsonl") for jobs in (1, 2)]
     rows.append(dict(run(work / "few", 1, work / "previews.jsonl", ("--preview", work / "png")), jobs="1 + previews"))
     peak_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
@@ -98,6 +102,10 @@ def main():
     for r in rows:
         stages = "  ".join(f"{k} {v:.3f}" for k, v in r["median_s"].items())
         print(f"{r['jobs']!s:>14} {r['objects']:>7} {r['valid']:>5} {r['seconds']:>7.1f} {r['objects_per_s']:>6.2f}  {stages}")
+    inside = sum(rows[0]["median_s"].values())
+    print(f"warm-up, untimed: 1 object in {warm['seconds']:.1f} s (a worker's start, the opposition library)")
+    print(f"in a worker, one object (the medians above): {inside:.3f} s, {1 / inside:.2f} objects/s; the wall "
+          "rates add each worker's start (bpy and the add-on, about a second)")
     print(f"speed-up 1 -> 2 workers: {speedup:.2f}x (target {TARGET_SPEEDUP}x), scaling efficiency {speedup / 2:.0%}")
     print(f"objects/s per core with 1 worker: {rows[0]['objects_per_s']:.2f} (target {TARGET_PER_CORE})")
     print(f"largest worker peak memory: {peak_mb:.0f} MB")
