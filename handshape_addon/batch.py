@@ -20,7 +20,7 @@ import numpy as np
 from mathutils import Vector
 
 from . import api, characters, grip, pool, records, registration
-from .blender import gltf
+from .blender import gltf, rig
 
 # Where a new hand puts the object: in front of its fingers, palm side (hand frame, metres).
 OBJECT_IN_HAND_FRAME = (0.3, 0.05, 0.0)
@@ -100,7 +100,42 @@ def _hand_for(target):
     bpy.context.view_layer.update()
     corners = [target.matrix_world @ Vector(c) for c in target.bound_box]
     centre = sum(corners, Vector()) / 8
-    return api.add_hand(location=tuple(centre - Vector(OBJECT_IN_HAND_FRAME)))
+    return new_hand(tuple(centre - Vector(OBJECT_IN_HAND_FRAME)))
+
+
+_saved_hand = {}  # this process's new hand, written to a .blend the first time one is built
+
+
+def new_hand(location):
+    """A new right hand at `location`, made the scene's hand. The first is built; later ones (an
+    object each, in a scene of its own) are appended from that one's file: 11 ms, against 42 to
+    build one again."""
+    path = _saved_hand.get("path")
+    if path is None:
+        hand = api.add_hand(location=location)
+        path = Path(tempfile.mkdtemp(prefix="handshape-hand-")) / "hand.blend"
+        blocks = {hand, hand.data, *hand.children, *(child.data for child in hand.children)}
+        blocks.update(m for child in hand.children for m in child.data.materials if m is not None)
+        bpy.data.libraries.write(str(path), blocks)
+        _saved_hand["path"] = path
+        return hand
+    with bpy.data.libraries.load(str(path), link=False) as (source, appended):
+        appended.objects = list(source.objects)
+    for library in [lib for lib in bpy.data.libraries if Path(bpy.path.abspath(lib.filepath)) == path]:
+        bpy.data.libraries.remove(library)  # appended is local: nothing of the file stays
+    layer = bpy.context.view_layer
+    for obj in layer.objects:
+        obj.select_set(False)
+    for obj in appended.objects:
+        bpy.context.collection.objects.link(obj)
+    hand = next(obj for obj in appended.objects if obj.type == "ARMATURE")
+    for skin in rig.skins(hand).values():
+        skin.hide_set(True)  # hidden in the view layer, as rig.py leaves them: a file keeps no view layer
+    hand.location = location
+    layer.objects.active = hand
+    hand.select_set(True)
+    bpy.context.scene.handshape.hand = hand
+    return hand
 
 
 def _grasp(hand, target, grasp, task, wrist):

@@ -19,7 +19,7 @@ import bpy
 import numpy as np
 import pytest
 
-from handshape_addon import cli, pool
+from handshape_addon import api, batch, cli, pool
 from handshape_addon.solver import DOF_NAMES
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -81,6 +81,35 @@ def test_each_worker_gets_its_share_of_the_threads(monkeypatch):
     assert not any(name in pool.thread_budget(None) for name in pool.THREAD_VARIABLES)
     monkeypatch.setenv("OMP_NUM_THREADS", "3")  # the user's budget stays
     assert pool.thread_budget(1)["OMP_NUM_THREADS"] == "3"
+
+
+def _hand_state(hand):
+    """What a new hand is, by names (references die with the file)."""
+    def name(block):
+        return block.name if block is not None else None
+
+    objects = sorted([hand, *hand.children], key=lambda o: o.name)
+    drivers = hand.animation_data.drivers if hand.animation_data else []
+    shown = [(o.name, tuple(o.location), o.hide_get(), o.hide_select, o.hide_render, o.parent_bone,
+              o.handshape.skin_of, [m.name for m in getattr(o.data, "materials", [])],
+              [(m.type, name(getattr(m, "object", None))) for m in o.modifiers]) for o in objects]
+    driven = [(d.data_path, [(name(v.targets[0].id), v.targets[0].data_path) for v in d.driver.variables])
+              for d in drivers]
+    scene = (name(bpy.context.scene.handshape.hand), name(bpy.context.view_layer.objects.active),
+             len(bpy.data.libraries))
+    return shown, driven, scene
+
+
+def test_a_batch_appends_the_hand_it_built_first():
+    """A new hand per object, built once and then appended from its file: the same hand."""
+    location = (0.1, -0.2, 0.05)
+    built = _hand_state(api.add_hand(location=location))
+    for _ in range(2):  # the first may be the one built and written
+        bpy.ops.wm.read_homefile(use_factory_startup=True)
+        for obj in list(bpy.data.objects):
+            bpy.data.objects.remove(obj)
+        appended = _hand_state(batch.new_hand(location))
+        assert appended == built
 
 
 def _key(line):
