@@ -42,12 +42,12 @@ def query_threads():
 class GridProxy(Surface):
     """The fast search stand-in of a mesh: its signed distance on a voxel grid, trilinear.
 
-    Built once per plan. Oriented surface samples (spaced well under a voxel) mark the
+    Built once per mesh. Oriented surface samples (spaced well under a voxel) mark the
     surface voxels and answer `closest`; nodes within EXACT_BAND of them take the distance to
-    the nearest sample and its tangent plane (within a fraction of a millimetre of the mesh
-    wherever a skin can touch), farther nodes the Euclidean distance transform of the
-    surface voxels, signed by filling the closed shell. Outside the grid the distance grows
-    with the distance to the grid.
+    their nearest sample and its tangent plane (within a fraction of a millimetre of the mesh
+    wherever a skin can touch; `_nearest_samples`), farther nodes the Euclidean distance
+    transform of the surface voxels, signed by filling the closed shell. Outside the grid the
+    distance grows with the distance to the grid.
     """
 
     kind = "PROXY"
