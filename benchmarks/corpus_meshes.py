@@ -7,8 +7,6 @@ cli's OBJECT_IN_HAND_FRAME). Modifiers (Solidify, Displace, Decimate) stay live,
 planner reads the evaluated mesh. The generator is committed, never the meshes.
 """
 import math
-import subprocess
-import sys
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -17,6 +15,7 @@ import bpy
 import numpy as np
 
 import corpus_shapes as shapes
+import new_blender
 
 CENTRE = (0.3, 0.05, 0.0)
 FORMATS = ("OBJ", "STL", "PLY", "GLTF")
@@ -77,9 +76,7 @@ def _make_object(name, verts, faces, modifiers, size):
     return obj
 
 
-# Blender 4.2's bpy module crashed (SIGSEGV) once in CI inside the glTF exporter's switch of the
-# window's scene, after hundreds of tests had run in the process; a fresh process had exported
-# 900 without one. So glTF is written by a new Blender, and a crash there says so.
+# Written by a new Blender (new_blender.py says why).
 EXPORTED_IN_A_CHILD = ("GLTF",)
 
 
@@ -90,16 +87,9 @@ def export_case(name, path):
 
 
 def _export_in_a_child(name, path):
-    here = str(Path(__file__).resolve().parent)
-    # os._exit: the bpy 4.2 module can crash while Python tears it down, after the file is written.
-    code = (f"import os, sys; sys.path.insert(0, {here!r}); import corpus_meshes; "
-            f"corpus_meshes.export_case({name!r}, {str(path)!r}); sys.stdout.flush(); os._exit(0)")
-    binary = bpy.app.binary_path  # empty in the bpy module: its Python imports bpy
-    command = [binary, "-b", "--factory-startup", "--python-expr", code] if binary else [sys.executable, "-c", code]
-    done = subprocess.run(command, capture_output=True, text=True, timeout=600)
-    if done.returncode != 0 or not path.exists():
-        tail = "\n".join((done.stdout + done.stderr).splitlines()[-12:])
-        raise RuntimeError(f"exporting {name} in a new Blender failed (exit {done.returncode}):\n{tail}")
+    new_blender.run(f"import corpus_meshes; corpus_meshes.export_case({name!r}, {str(path)!r})")
+    if not path.exists():
+        raise RuntimeError(f"a new Blender wrote no file for {name}")
 
 
 def _export(obj, fmt, path):

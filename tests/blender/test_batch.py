@@ -10,6 +10,7 @@ import os
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from collections import Counter
@@ -23,6 +24,9 @@ from handshape_addon import api, batch, cli, pool
 from handshape_addon.solver import DOF_NAMES
 
 ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "benchmarks"))
+import new_blender  # noqa: E402
+
 REAL_BLENDER = "site-packages" not in bpy.__file__
 SPHERE_RADIUS = 0.6  # metres in the file: far too large to grasp until --fit scales it
 # A PLY header that makes Blender's reader throw std::out_of_range and abort (SIGABRT).
@@ -32,10 +36,17 @@ ABORTING_PLY = ("ply\nformat ascii 1.0\nelement vertex 3000000000\nproperty floa
 
 def _export(path):
     exporters = {".obj": lambda f: bpy.ops.wm.obj_export(filepath=f), ".stl": lambda f: bpy.ops.wm.stl_export(filepath=f),
-                 ".ply": lambda f: bpy.ops.wm.ply_export(filepath=f),
-                 ".glb": lambda f: bpy.ops.export_scene.gltf(filepath=f, export_format="GLB")}
+                 ".ply": lambda f: bpy.ops.wm.ply_export(filepath=f), ".glb": _glb_in_a_new_blender}
     exporters[path.suffix](str(path))
     bpy.ops.wm.read_homefile(use_empty=True)
+
+
+def _glb_in_a_new_blender(path):
+    """The scene as GLB, written by a new Blender from a copy of its file (benchmarks/new_blender.py says why)."""
+    blend = str(Path(tempfile.mkdtemp(prefix="handshape-glb-")) / "scene.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=blend, copy=True)
+    new_blender.run(f"import bpy\nbpy.ops.wm.open_mainfile(filepath={blend!r})\n"
+                    f"bpy.ops.export_scene.gltf(filepath={path!r}, export_format='GLB')")
 
 
 def write_mixed(folder, count):
