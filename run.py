@@ -149,12 +149,28 @@ def cmd_test(args):
         results.append((label, code, time.monotonic() - t0))
         return code
 
+    def stage_per_file(label, py, env):
+        """tests/blender with a pytest process per file. The bpy 4.2 module crashed (SIGSEGV)
+        inside its bundled glTF add-on twice, each time after hundreds of tests in one process,
+        never in a young one: a process per file keeps each one short."""
+        files = sorted(p.relative_to(ROOT) for p in (ROOT / "tests/blender").glob("test_*.py"))
+        log(f"== {label}: {py} -m pytest {' '.join(pytest_args)} FILE, for each of {len(files)} files")
+        t0, failed = time.monotonic(), []
+        for path in files:
+            if subprocess.run([str(py), "-m", "pytest", *pytest_args, str(path)], env=env, cwd=ROOT).returncode:
+                failed.append(str(path))
+                if args.fail_fast:
+                    break
+        if failed:
+            log(f"   failed: {', '.join(failed)}")
+        results.append((label, 1 if failed else 0, time.monotonic() - t0))
+
     py42, py50 = ensure_venv("bpy42"), ensure_venv("bpy50")
     tools = {"HANDSHAPE_REQUIRE_TOOLS": "1"} if ensure_gltf_validator() else {}  # installed: a test must find it
     pytest_args = ["-q", "-p", "no:cacheprovider"] + (["-x"] if args.fail_fast else [])
     stage("solver (plain pytest, no bpy)", [py50, "-m", "pytest", *pytest_args, "tests/solver"], test_env("bpy50"))
-    stage("blender tests, bpy 4.2", [py42, "-m", "pytest", *pytest_args, "tests/blender"], test_env("bpy42") | tools)
-    stage("blender tests, bpy 5.0.1", [py50, "-m", "pytest", *pytest_args, "tests/blender"], test_env("bpy50") | tools)
+    stage_per_file("blender tests, bpy 4.2", py42, test_env("bpy42") | tools)
+    stage_per_file("blender tests, bpy 5.0.1", py50, test_env("bpy50") | tools)
     stage("packaging: build linux-x64", [py42, "build.py", "--platform", "linux-x64"], test_env("bpy42"))
     stage("packaging: validate and install into bpy 4.2 without scipy",
           [py42, "-m", "pytest", *pytest_args, "tests/packaging"], test_env("bpy42", with_extras=False))
