@@ -3,7 +3,6 @@ batch's --export-gltf writes files the Khronos validator passes."""
 import json
 import os
 import subprocess
-import sys
 from pathlib import Path
 
 import bpy
@@ -14,8 +13,6 @@ from handshape_addon import api, cli
 from handshape_addon.blender import keys, rig
 
 ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT / "benchmarks"))
-import new_blender  # noqa: E402
 DISTAL = [f"{d}_distal.R" for d in ("thumb", "index", "middle", "ring", "little")]
 
 
@@ -53,12 +50,8 @@ def test_gltf_round_trip(kind, tmp_path):
         o.hide_select = False
         o.hide_set(False)  # the capsules are hidden proxies: shown, they export like any mesh
         o.select_set(True)
-    # Exported by a new Blender from this scene's file (benchmarks/new_blender.py says why).
-    blend, path = str(tmp_path / "hand.blend"), str(tmp_path / "hand.glb")
-    bpy.ops.wm.save_as_mainfile(filepath=blend)
-    new_blender.run(f"import bpy\nbpy.ops.wm.open_mainfile(filepath={blend!r})\n"
-                    f"bpy.ops.export_scene.gltf(filepath={path!r}, use_selection=True, export_animations=True, "
-                    "export_force_sampling=True)")
+    path = str(tmp_path / "hand.glb")
+    bpy.ops.export_scene.gltf(filepath=path, use_selection=True, export_animations=True, export_force_sampling=True)
 
     bpy.ops.wm.read_homefile(use_empty=True)
     bpy.ops.import_scene.gltf(filepath=path)
