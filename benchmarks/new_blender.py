@@ -2,7 +2,7 @@
 
 Blender 4.2's bpy module crashed (SIGSEGV) once in CI inside the glTF exporter's switch of
 the window's scene, after hundreds of tests had run in the process; a fresh process had
-exported 900 files without one. So the corpus and the tests write glTF files this way.
+exported 900 files without one. So the corpus and test_batch.py write their glTF files this way.
 """
 import subprocess
 import sys
