@@ -1,6 +1,6 @@
 """Test Grip benchmark (SPEC 11, issue 14): how many grasps hold, and how long a check takes.
 
-    HOME=/tmp/h .venv-bpy50/bin/python benchmarks/physics.py [--quick] [--corpus] [--friction 0.5]
+    HOME=/tmp/h .venv-bpy50/bin/python benchmarks/physics.py [--quick] [--corpus [first|all]] [--friction 0.5]
         [--ranking EPSILON|HOLD] [--json out.json]
 
 Over the thesis matrix (box, cylinder, sphere x thin, medium, thick x pinch, tripod, five-finger),
@@ -8,8 +8,8 @@ the lateral cases and the wrap primitives of benchmarks/wrap.py: each grasp is p
 wrapped) as the operators do, then Test Grip runs on the posed hand. Prints, per grasp type,
 how many valid grasps held in all six directions and in how many directions on average, and
 the median time of one Test Grip (target: at most 2 s on 2 cores). `--corpus` adds the first
-mesh of each family of the messy corpus (benchmarks/corpus_meshes.py): every precision type
-that fits it, and a wrap. `--ranking HOLD` plans as the Hold ranking does (the top candidates
+mesh of each family of the messy corpus (benchmarks/corpus_meshes.py), `--corpus all` every
+mesh of it: every precision type that fits it, and a wrap. `--ranking HOLD` plans as the Hold ranking does (the top candidates
 simulated, the one that holds in the most directions posed).
 """
 from __future__ import annotations
@@ -66,12 +66,13 @@ def run_case(grasp, shape, dims, friction, ranking):
                         ranking)
 
 
-def corpus_rows(friction, ranking):
-    """Every precision type that fits the first mesh of each corpus family, and its wrap."""
+def corpus_rows(friction, ranking, meshes):
+    """Every precision type that fits each corpus mesh (the first of each family, or all), and its wrap."""
     import corpus
     from corpus_meshes import cases
 
-    for case in corpus.first_of_each_family(cases()):
+    chosen = cases()
+    for case in corpus.first_of_each_family(chosen) if meshes == "first" else chosen:
         for grasp in ("PINCH", "TRIPOD", "FIVE_FINGER", "LATERAL", "WRAP"):
             corpus.fresh_scene()
             hand = api.add_hand()
@@ -104,7 +105,8 @@ def grip_figures(hand, target, grasp, friction, ranking):
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="a few cases only")
-    parser.add_argument("--corpus", action="store_true", help="also the first mesh of each corpus family")
+    parser.add_argument("--corpus", nargs="?", const="first", choices=("first", "all"),
+                        help="also the messy corpus: the first mesh of each family (the default), or all of them")
     parser.add_argument("--friction", type=float, default=0.5)
     parser.add_argument("--ranking", default="EPSILON", choices=("EPSILON", "CENTROID", "HOLD"))
     parser.add_argument("--json", help="write every case's figures here")
@@ -113,7 +115,7 @@ def main():
     rows = []
     primitives = ((grasp, name, run_case(grasp, shape, dims, args.friction, args.ranking))
                   for grasp, name, shape, dims in precision_cases(args.quick) + wrap_cases(args.quick))
-    corpus = corpus_rows(args.friction, args.ranking) if args.corpus else ()
+    corpus = corpus_rows(args.friction, args.ranking, args.corpus) if args.corpus else ()
     for grasp, name, figures in itertools.chain(primitives, corpus):
         row = {"grasp": grasp, "case": name, **figures}
         rows.append(row)

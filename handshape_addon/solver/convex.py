@@ -6,12 +6,16 @@ that inside the part's hull: the concavity measure of V-HACD and CoACD); otherwi
 in two by the plane through its centre across its longest principal axis, and each half
 again, MAX_DEPTH times at most. A half is the surface points on its side and the points
 where the mesh's edges cross the plane (the outline of the cut), so its hull is that of the
-half of the solid. CoACD would cut better, but it is a compiled dependency for every
+half of the solid. Coincident vertices are merged first, so a mesh split along its seams (an
+unwelded box, as glTF and STL store one) is one part, not six flat faces; a flat piece (a lone
+sheet, which encloses nothing) is left out, as MuJoCo cannot collide it. CoACD would cut better, but it is a compiled dependency for every
 platform the extension ships to; these pieces only need to be good to a few millimetres.
 """
 from __future__ import annotations
 
 import numpy as np
+
+from .solid import unique_rows
 
 CONCAVITY = 2e-3        # metres
 MAX_DEPTH = 4           # at most 2**4 pieces a loose part
@@ -46,6 +50,20 @@ def surface_points(verts, tris, rng):
     c = corners[picked]
     samples = c[:, 0] + a[:, None] * (c[:, 1] - c[:, 0]) + b[:, None] * (c[:, 2] - c[:, 0])
     return np.vstack([verts[np.unique(tris)], samples])
+
+
+def is_solid(points):
+    """Whether the points' hull has volume: not all on a plane or a line (thinner than 1e-9 of
+    their extent)."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    extent = float(np.ptp(points, axis=0).max()) if len(points) else 0.0
+    if len(points) < 4 or extent <= 0:
+        return False
+    try:
+        return ConvexHull(points).volume > 1e-9 * extent ** 3
+    except QhullError:
+        return False
 
 
 def concavity(points):
@@ -103,10 +121,11 @@ def _split(points, outline_of, depth):
 
 def convex_pieces(verts, tris, seed=0):
     """Point sets (each (M, 3)) whose convex hulls together approximate the mesh's solid."""
-    verts, tris = np.asarray(verts, float), np.asarray(tris)
+    verts, index = unique_rows(np.asarray(verts, float) + 0.0)  # + 0.0: -0 is 0
+    tris = index[np.asarray(tris)]
     rng = np.random.default_rng(seed)
     pieces = []
     for faces in loose_parts(tris, len(verts)):
         part = tris[faces]
         pieces += _split(surface_points(verts, part, rng), lambda c, a, p=part: _cut_outline(verts, p, c, a), 0)
-    return pieces
+    return [p for p in pieces if is_solid(p)]

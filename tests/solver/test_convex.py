@@ -53,3 +53,15 @@ def test_a_ring_is_cut_into_convex_pieces_that_leave_its_hole_open():
     angles = np.linspace(0, 2 * np.pi, 24)
     rod = np.array([[0.015 * np.cos(a), 0.015 * np.sin(a), z] for a in angles for z in (-0.01, 0.0, 0.01)])
     assert not any((h.find_simplex(rod) >= 0).any() for h in hulls)
+
+
+def test_an_unwelded_box_is_one_piece_and_a_lone_sheet_none():
+    verts, tris = box()
+    # Each face with vertices of its own, as STL and glTF store a box split along its seams.
+    unwelded = verts[tris].reshape(-1, 3)
+    pieces = convex_pieces(unwelded, np.arange(len(unwelded)).reshape(-1, 3))
+    assert len(pieces) == 1 and ConvexHull(pieces[0]).volume > 0.99 * 0.04 ** 3
+    sheet = np.array([[0.1, 0, 0], [0.14, 0, 0], [0.14, 0.04, 0], [0.1, 0.04, 0]])
+    both = np.vstack([verts, sheet])
+    with_sheet = np.vstack([tris, np.array([[0, 1, 2], [0, 2, 3]]) + len(verts)])
+    assert len(convex_pieces(both, with_sheet)) == 1
