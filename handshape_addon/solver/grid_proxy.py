@@ -39,6 +39,43 @@ def query_threads():
     return int(budget) if budget.isdigit() and int(budget) > 0 else -1
 
 
+def dilated(voxels):
+    """The voxels and their six face neighbours (ndimage.binary_dilation's default cross, in a
+    tenth of its time)."""
+    out = voxels.copy()
+    for axis in range(3):
+        lower = [slice(None)] * 3
+        upper = [slice(None)] * 3
+        lower[axis], upper[axis] = slice(None, -1), slice(1, None)
+        out[tuple(upper)] |= voxels[tuple(lower)]
+        out[tuple(lower)] |= voxels[tuple(upper)]
+    return out
+
+
+def enclosed(labels, count):
+    """Nodes of the regions off the shell (labelled 1..count, the shell 0) that do not reach the
+    grid's border: binary_fill_holes' answer from the labels the solid's path makes anyway."""
+    border = np.zeros(count + 1, bool)
+    for axis in range(3):
+        for end in (0, -1):
+            border[np.take(labels, end, axis=axis)] = True
+    border[0] = True
+    return ~border[labels]
+
+
+def voxel_distances(nearest):
+    """Each node's distance in voxels to the node `nearest` (3, *shape) names: the distance
+    transform's own sum, in integers until the root."""
+    shape = nearest.shape[1:]
+    squared = np.zeros(shape, np.int32)
+    for axis in range(3):
+        along = [1, 1, 1]
+        along[axis] = shape[axis]
+        step = nearest[axis] - np.arange(shape[axis], dtype=np.int32).reshape(along)
+        squared += step * step
+    return np.sqrt(squared, dtype=np.float64)
+
+
 class GridProxy(Surface):
     """The fast search stand-in of a mesh: its signed distance on a voxel grid, trilinear.
 
@@ -68,10 +105,10 @@ class GridProxy(Surface):
         cells = np.clip(np.round((points - lo) / self.voxel).astype(int), 0, self.shape - 1)
         shell = np.zeros(self.shape, bool)
         shell[tuple(cells.T)] = True
-        shell = ndimage.binary_dilation(shell)
+        shell = dilated(shell)
         inside = self._inside_voxels(exact, shell)
-        voxels_away, nearest_shell_voxel = ndimage.distance_transform_edt(~shell, return_indices=True)
-        far = voxels_away * self.voxel
+        nearest_shell_voxel = ndimage.distance_transform_edt(~shell, return_distances=False, return_indices=True)
+        far = voxel_distances(nearest_shell_voxel) * self.voxel
         grid = np.where(inside, -far, far)
         # Nodes as far out as a capsule's axis lies when its skin touches: the distance
         # transform of the voxels is 2 mm short there. And beyond a convex edge the nearest
@@ -117,9 +154,9 @@ class GridProxy(Surface):
         from scipy import ndimage
         from scipy.spatial import cKDTree
         grasped = getattr(exact, "grasped", None)
-        if grasped is None or grasped.solid is None:
-            return ndimage.binary_fill_holes(shell) & ~shell
         labels, count = ndimage.label(~shell)
+        if grasped is None or grasped.solid is None:
+            return enclosed(labels, count)
         flat = labels.ravel()
         order = np.argsort(flat, kind="stable")
         starts = np.searchsorted(flat[order], np.arange(1, count + 2))

@@ -3,7 +3,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from handshape_addon.solver import mesh_surface
-from handshape_addon.solver.grid_proxy import GridProxy, query_threads
+from handshape_addon.solver.grid_proxy import GridProxy, dilated, enclosed, query_threads, voxel_distances
 from handshape_addon.solver.mesh_surface import MeshSurface
 from handshape_addon.solver.surface import Box, Cylinder, Sphere
 
@@ -445,3 +445,22 @@ def test_a_part_that_passes_through_itself_is_signed_by_its_solid(seed):
     direction = rng.normal(size=(5000, 3))
     points = direction / np.linalg.norm(direction, axis=1, keepdims=True) * rng.uniform(0.0, 0.1, (5000, 1))
     np.testing.assert_array_equal(mesh.sdf(points) < 0, mesh.grasped.solid.inside(points))
+
+
+def test_the_proxys_voxel_steps_give_scipys_answers():
+    from scipy import ndimage
+    rng = np.random.default_rng(3)
+    nodes = np.indices((23, 17, 40)).transpose(1, 2, 3, 0)
+    # A sealed shell, one with a hole, and scattered specks, as sampling leaves them.
+    sealed = np.abs(np.linalg.norm(nodes - (11, 8, 10), axis=-1) - 6) < 0.8
+    holed = np.abs(np.linalg.norm(nodes - (11, 8, 29), axis=-1) - 6) < 0.8
+    holed[11, 8, 29:] = False
+    shell = sealed | holed | (rng.random(nodes.shape[:-1]) < 0.01)
+    labels, count = ndimage.label(~shell)
+    assert 0 < enclosed(labels, count).sum() < (np.linalg.norm(nodes - (11, 8, 10), axis=-1) < 6).sum()
+    for voxels in (shell, rng.random(shell.shape) < 0.2):
+        assert np.array_equal(dilated(voxels), ndimage.binary_dilation(voxels))
+        labels, count = ndimage.label(~voxels)
+        assert np.array_equal(enclosed(labels, count), ndimage.binary_fill_holes(voxels) & ~voxels)
+        nearest = ndimage.distance_transform_edt(~voxels, return_distances=False, return_indices=True)
+        assert np.array_equal(voxel_distances(nearest), ndimage.distance_transform_edt(~voxels))
