@@ -15,22 +15,28 @@ PAIRS = 24             # pairs handed to the screen
 PAIR_SAMPLES = 384     # surface samples the pairs are made of (area-weighted)
 PAIR_SPACING = 0.15    # chosen pairs' thumb contacts lie this many torque scales apart
 WIDTH_SLACK = 1e-3     # templates only start the search: a millimetre either side of their widths
-_ROWS = 96             # thumb samples measured against all others at a time
+_ROWS = 192            # thumb samples measured against all others at a time
 
 
 def _best_partners(points, normals, w_min, w_max, cos_cone, preferred_min):
     """Per sample: the partner whose line makes the smallest worse angle with both inward
     normals, inside the cones and the widths (-1: none); one at least `preferred_min` apart
-    where there is one."""
+    where there is one.
+
+    With u = (p_n - p_r) / w the unit chord from a thumb sample r to a sample n, both cosines
+    and the width come from dot products of the (centred) points and normals: matrix products,
+    not (R, N, 3) differences."""
     n = len(points)
     partner = np.full(n, -1)
+    points = points - points.mean(axis=0)
+    squared = np.einsum("ij,ij->i", points, points)
+    own = np.einsum("ij,ij->i", points, normals)                                  # p_n . n_n
     for start in range(0, n, _ROWS):
         rows = slice(start, start + _ROWS)
-        d = points[None] - points[rows, None]                                     # (R, N, 3)
-        width = np.linalg.norm(d, axis=-1)
-        u = d / np.maximum(width, 1e-12)[..., None]
-        at_thumb = -np.einsum("rnk,rk->rn", u, normals[rows])                    # u along -n_thumb
-        at_other = np.einsum("rnk,nk->rn", u, normals)                            # -u along -n_other
+        width = np.sqrt(np.maximum(squared[rows, None] + squared[None] - 2.0 * (points[rows] @ points.T), 0.0))
+        inverse = 1.0 / np.maximum(width, 1e-12)
+        at_thumb = (own[rows, None] - normals[rows] @ points.T) * inverse           # u along -n_thumb
+        at_other = (own[None] - points[rows] @ normals.T) * inverse                 # -u along -n_other
         worse = np.minimum(at_thumb, at_other)
         ok = (worse >= cos_cone) & (width >= w_min - WIDTH_SLACK) & (width <= w_max + WIDTH_SLACK)
         if preferred_min > w_min:
