@@ -1,7 +1,7 @@
 """Test Grip benchmark (SPEC 11, issue 14): how many grasps hold, and how long a check takes.
 
     HOME=/tmp/h .venv-bpy50/bin/python benchmarks/physics.py [--quick] [--corpus [first|all]] [--friction 0.5]
-        [--ranking EPSILON|HOLD] [--json out.json]
+        [--ranking EPSILON|HOLD] [--approach PALM_NORMAL|HOLD] [--types WRAP] [--json out.json]
 
 Over the thesis matrix (box, cylinder, sphere x thin, medium, thick x pinch, tripod, five-finger),
 the lateral cases and the wrap primitives of benchmarks/wrap.py: each grasp is planned (or
@@ -10,7 +10,8 @@ how many valid grasps held in all six directions and in how many directions on a
 the median time of one Test Grip (target: at most 2 s on 2 cores). `--corpus` adds the first
 mesh of each family of the messy corpus (benchmarks/corpus_meshes.py), `--corpus all` every
 mesh of it: every precision type that fits it, and a wrap. `--ranking HOLD` plans as the Hold ranking does (the top candidates
-simulated, the one that holds in the most directions posed).
+simulated, the one that holds in the most directions posed), `--approach HOLD` wraps as
+the Best Hold approach does (the palm normal, then the other sides while the object drops).
 """
 from __future__ import annotations
 
@@ -34,6 +35,7 @@ from handshape_addon.errors import HandshapeError  # noqa: E402
 
 LOCATION = (0.3, 0.05, 0.0)
 SIZES = {"thin": (0.015, 0.02), "medium": (0.04, 0.045), "thick": (0.07, 0.07)}
+TYPES = ("PINCH", "TRIPOD", "FIVE_FINGER", "LATERAL", "WRAP")
 WRAPS = [("CYLINDER", (d, d, 0.15)) for d in (0.03, 0.04, 0.06)] + [("BOX", (0.04, 0.04, 0.12))] + \
         [("SPHERE", (d, d, d)) for d in (0.05, 0.08)]
 
@@ -59,27 +61,27 @@ def wrap_cases(quick):
     return cases[:2] if quick else cases
 
 
-def run_case(grasp, shape, dims, friction, ranking):
+def run_case(grasp, shape, dims, friction, ranking, approach):
     bpy.ops.wm.read_homefile(use_factory_startup=True)
     hand = api.add_hand()
     return grip_figures(hand, api.add_object(shape=shape, dimensions=dims, location=LOCATION), grasp, friction,
-                        ranking)
+                        ranking, approach)
 
 
-def corpus_rows(friction, ranking, meshes):
+def corpus_rows(friction, ranking, approach, meshes, types):
     """Every precision type that fits each corpus mesh (the first of each family, or all), and its wrap."""
     import corpus
     from corpus_meshes import cases
 
     chosen = cases()
     for case in corpus.first_of_each_family(chosen) if meshes == "first" else chosen:
-        for grasp in ("PINCH", "TRIPOD", "FIVE_FINGER", "LATERAL", "WRAP"):
+        for grasp in types:
             corpus.fresh_scene()
             hand = api.add_hand()
             with corpus.quiet():
                 target = case.build()
             try:
-                figures = grip_figures(hand, target, grasp, friction, ranking)
+                figures = grip_figures(hand, target, grasp, friction, ranking, approach)
             except HandshapeError as exc:
                 if any(s in str(exc) for s in corpus.SIZE_REFUSALS):
                     continue  # the type does not fit the object
@@ -87,10 +89,11 @@ def corpus_rows(friction, ranking, meshes):
             yield grasp, case.name, figures
 
 
-def grip_figures(hand, target, grasp, friction, ranking):
+def grip_figures(hand, target, grasp, friction, ranking, approach):
     """Plan (or wrap) as the operators do, then Test Grip on the posed hand."""
     if grasp == "WRAP":
-        api.wrap(hand, target)
+        bpy.context.scene.handshape.friction = friction  # what the Best Hold approach simulates with
+        api.wrap(hand, target, approach=approach)
         valid = True
     else:
         valid = api.calculate(hand, target, grasp, friction=friction, ranking=ranking).valid
@@ -109,13 +112,18 @@ def main():
                         help="also the messy corpus: the first mesh of each family (the default), or all of them")
     parser.add_argument("--friction", type=float, default=0.5)
     parser.add_argument("--ranking", default="EPSILON", choices=("EPSILON", "CENTROID", "HOLD"))
+    parser.add_argument("--approach", default="PALM_NORMAL", choices=("PALM_NORMAL", "HOLD"),
+                        help="the wraps' approach (HOLD: Best Hold)")
+    parser.add_argument("--types", default=",".join(TYPES), help=f"grasp types to run (default {','.join(TYPES)})")
     parser.add_argument("--json", help="write every case's figures here")
     args = parser.parse_args()
     handshape_addon.register()
     rows = []
-    primitives = ((grasp, name, run_case(grasp, shape, dims, args.friction, args.ranking))
-                  for grasp, name, shape, dims in precision_cases(args.quick) + wrap_cases(args.quick))
-    corpus = corpus_rows(args.friction, args.ranking, args.corpus) if args.corpus else ()
+    types = args.types.split(",")
+    primitives = ((grasp, name, run_case(grasp, shape, dims, args.friction, args.ranking, args.approach))
+                  for grasp, name, shape, dims in precision_cases(args.quick) + wrap_cases(args.quick)
+                  if grasp in types)
+    corpus = corpus_rows(args.friction, args.ranking, args.approach, args.corpus, types) if args.corpus else ()
     for grasp, name, figures in itertools.chain(primitives, corpus):
         row = {"grasp": grasp, "case": name, **figures}
         rows.append(row)
@@ -123,7 +131,7 @@ def main():
                    if row["valid"] else "no valid grasp")
         print(f"{grasp:<12}{name:<34}{'holds' if row.get('holds') else 'slips':<7}{row.get('held', '-')!s:>3}/6 "
               f"{row.get('seconds', 0.0):5.2f} s  {figures}", flush=True)
-    print(f"\nfriction {args.friction:g}, ranking {args.ranking}")
+    print(f"\nfriction {args.friction:g}, ranking {args.ranking}, wrap approach {args.approach}")
     print(f"{'grasp':<12}{'valid':>6}{'held 6/6':>10}{'mean dirs':>11}{'median s':>10}")
     for grasp in dict.fromkeys(r["grasp"] for r in rows):
         done = [r for r in rows if r["grasp"] == grasp and r["valid"]]

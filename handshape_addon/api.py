@@ -293,7 +293,10 @@ def wrap(hand, target, approach="PALM_NORMAL", direction=(0.0, 0.0, -1.0), step_
          frame_end=60, context=None, wrist=None):
     """Power grasp (SPEC 4): approach until the skin touches, close joint after joint, key it.
 
-    `direction` (world) is used when approach is CUSTOM: the way the palm travels. `wrist`
+    `direction` (world) is used when approach is CUSTOM: the way the palm travels; HOLD (Best
+    Hold) wraps along the palm normal and, while the physics check drops the object, from the
+    other ways of its principal axes, keeping the wrap that holds in the most directions (its
+    check is stored as Test Grip's would be; grip.best_hold_wrap_steps). `wrist`
     MOVE (a Handshape hand's default) places the hand (a character's through its IK hand
     control); KEEP (a character's default) closes the digits from where the hand is. Returns
     the solver's WrapResult (armature space; world space for a character); the result is
@@ -304,8 +307,8 @@ def wrap(hand, target, approach="PALM_NORMAL", direction=(0.0, 0.0, -1.0), step_
 
 
 def _check_approach(approach):
-    if approach not in ("PALM_NORMAL", "CUSTOM"):
-        raise HandshapeError(f"Unknown approach {approach!r}: use PALM_NORMAL or CUSTOM")
+    if approach not in ("PALM_NORMAL", "CUSTOM", "HOLD"):
+        raise HandshapeError(f"Unknown approach {approach!r}: use PALM_NORMAL, CUSTOM or HOLD")
 
 
 def _check_wrist(wrist):
@@ -340,6 +343,12 @@ def wrap_steps(hand, target, approach="PALM_NORMAL", direction=(0.0, 0.0, -1.0),
     _check_wrap_settings(step_degrees, frame_start, frame_end, wrist)
     _check_approach(approach)
     custom = _custom_direction(approach, direction)
+    if approach == "HOLD" and (wrist == "KEEP" or (wrist is None and characters.is_character(hand))):
+        raise HandshapeError("The Best Hold approach chooses where the palm comes from, so it moves the wrist: set "
+                             "Wrist to Move, or pick another approach")
+    if approach == "HOLD" and characters.is_character(hand):
+        raise HandshapeError("The Best Hold approach is for a Handshape hand: a character's wrap comes along the palm "
+                             "normal or a custom direction")
     if characters.is_character(hand):  # its wrap is in world space, as `direction` is
         return (yield from characters.wrap_steps(hand, target, wrist, custom, step_degrees, frame_start, frame_end,
                                                  context))
@@ -355,9 +364,15 @@ def wrap_steps(hand, target, approach="PALM_NORMAL", direction=(0.0, 0.0, -1.0),
             0.0, 0.3)
         yield 0.3, "building the contact test"
         query = BVHOverlapQuery(surface, verts, tris, model)
-        solve = wrap_kept_steps(model, surface, query, np.array(pose.wrist(hand)), step_degrees) \
-            if wrist == "KEEP" else wrap_solver.wrap_steps(model, surface, query, custom, step_degrees)
-        result = yield from progress.scaled(solve, 0.35, 1.0)
+        hold = None
+        if approach == "HOLD":
+            solve = grip.best_hold_wrap_steps(hand, target, model, grip.scene_friction(),
+                                              lambda d: wrap_solver.wrap_steps(model, surface, query, d, step_degrees))
+            result, hold = yield from progress.scaled(solve, 0.35, 1.0)
+        else:
+            solve = wrap_kept_steps(model, surface, query, np.array(pose.wrist(hand)), step_degrees) \
+                if wrist == "KEEP" else wrap_solver.wrap_steps(model, surface, query, custom, step_degrees)
+            result = yield from progress.scaled(solve, 0.35, 1.0)
     except WrapError as exc:
         raise HandshapeError(f"Cannot wrap '{target.name}': {exc}") from None
     schedule = animation.wrap_keys(model, result, frame_start, frame_end)
@@ -367,6 +382,8 @@ def wrap_steps(hand, target, approach="PALM_NORMAL", direction=(0.0, 0.0, -1.0),
         hand[rig.DIP_PROPERTY] = False  # each bone closed on its own (SPEC 4)
         hand.update_tag()
         results.store_wrap(hand, target, result)
+        if hold is not None:
+            results.store_hold(hand, target, hold, result.angles, result.wrist)
         context.scene.frame_set(frame_end)
     return result
 

@@ -19,6 +19,7 @@ from mathutils.bvhtree import BVHTree
 
 from .blender import pose, results, target as targets, transaction
 from .errors import HandshapeError
+from .solver.errors import WrapError
 from .solver import DOF_NAMES, hold, hold_mujoco, kinematics, progress
 
 AXIS_SAMPLES = 9  # points along a capsule's axis where its distance to the object is measured
@@ -62,6 +63,11 @@ def _mass_properties(hand, target, space=None):
     to_world, scale = _to_world(hand, space)
     centre = to_world @ np.append(surface.centre_of_mass, 1.0)
     return centre[:3], float(abs(surface.volume)) * scale ** 3
+
+
+def scene_friction():
+    """The friction of the grasp settings (Scene.handshape), which Test Grip simulates by default."""
+    return _friction(None)
 
 
 def _friction(friction):
@@ -190,3 +196,40 @@ def rank_by_hold(hand, target, model, plan, friction, simulated, space=None):
     simulated_ids = {id(c) for c in tested}  # candidates hold arrays: == would compare them
     plan.candidates = tested + [c for c in plan.candidates if id(c) not in simulated_ids]
     return plan
+
+
+# The palm's other ways after the palm normal's, as (column of its start pose, sign): its own
+# palm normal reversed, then the spread and the fingers' axes both ways.
+BEST_HOLD_TURNS = ((1, -1.0), (2, 1.0), (2, -1.0), (0, 1.0), (0, -1.0))
+BEST_HOLD_SIDES = ("its palm normal", "the far side", "along its spread", "against its spread", "along the fingers",
+                   "against the fingers")
+
+
+def best_hold_wrap_steps(hand, target, model, friction, wrap_along):
+    """The Best Hold approach of the Wrap: the palm normal's wrap, `wrap_along(None)` (a solve
+    returning a solver WrapResult; a direction gives the palm's travel in the hand's armature
+    space), checked in the physics check; while the best so far drops the object, the palm
+    comes along the other ways of the object's principal axes (the reverse first). Returns the
+    wrap that holds in the most directions (the earliest of equals) and its HoldResult."""
+    tries = len(BEST_HOLD_TURNS) + 1
+    best = best_hold = axes = None
+    for k in range(tries):
+        direction = None if k == 0 else axes[:, BEST_HOLD_TURNS[k - 1][0]] * BEST_HOLD_TURNS[k - 1][1]
+        try:
+            result = yield from progress.scaled(wrap_along(direction), k / tries, (k + 0.8) / tries)
+        except WrapError:
+            if k == 0:
+                raise
+            continue  # from that side the hand would start inside the object
+        if axes is None:
+            axes = np.asarray(result.start_wrist, float)[:3, :3]  # the palm normal's: the object's principal axes
+        yield (k + 0.8) / tries, "testing the grip"
+        held = simulate_segments(hand, target, candidate_segments(hand, model, result.angles, result.wrist),
+                                 friction)[0]
+        if best_hold is None or held.held_count > best_hold.held_count:
+            best, best_hold, side = result, held, BEST_HOLD_SIDES[k]
+        if best_hold.holds:
+            break
+    best.notes.append(f"Best Hold: the palm came from {side}, and the wrap holds in {best_hold.held_count} of 6 "
+                      "directions in the physics check")
+    return best, best_hold

@@ -36,6 +36,8 @@ RANKING_ITEMS = (
 APPROACH_ITEMS = (
     ("PALM_NORMAL", "Palm Normal", "Palm toward the object, fingers across its long axis"),
     ("CUSTOM", "Custom", "The palm travels along Direction"),
+    ("HOLD", "Best Hold", "Palm Normal first; while Test Grip's physics check drops the object, the palm comes from "
+                          "the other ways of its principal axes, and the wrap that holds in the most directions is kept"),
 )
 WRIST_ITEMS = (
     ("DEFAULT", "Default", "Move a Handshape hand's wrist; keep a character's where the animator put it"),

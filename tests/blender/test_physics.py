@@ -1,12 +1,16 @@
 """Test Grip (SPEC 11): the engine setup on grasps of known outcome, at two engine settings,
 then the API, the stored results, the keyed drops, the operator, the HOLD ranking, and a
 scene (with a rigid body world of the user's own) left as it was."""
+import sys
+from pathlib import Path
+
 import bpy
 import numpy as np
 import pytest
 
 from blender_helpers import full_state, state_diff
 from handshape_addon import api, grip
+from handshape_addon.errors import HandshapeError
 from handshape_addon.solver import hold, hold_mujoco
 
 PAD = 0.008  # skin radius of the test capsules
@@ -152,6 +156,38 @@ def test_hold_ranking_simulates_the_best_candidates_and_orders_by_directions_hel
     assert hand.handshape.candidates[0].hold.tested
     held = [c.hold.held for c in tested]
     assert held == sorted(held, reverse=True)
+
+
+def spur_gear():
+    """A 9 cm spur gear 1.6 cm thick, which the palm normal's wrap drops (its palm flat on a face)."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
+    import corpus_meshes
+    return next(c for c in corpus_meshes.cases() if c.name == "gear/spur-20-0").build()
+
+
+def test_the_best_hold_approach_keeps_a_wrap_that_holds_where_the_palm_normals_drops():
+    hand = api.add_hand()
+    gear = spur_gear()
+    api.wrap(hand, gear)
+    dropped = api.test_grip(hand, gear)
+    assert not dropped.holds
+    result = api.wrap(hand, gear, approach="HOLD")
+    assert any(n.startswith("Best Hold: the palm came from") for n in result.notes)
+    stored = hand.handshape.wrap_hold
+    assert stored.tested and stored.holds
+    # Test Grip of the keyed pose the Wrap leaves agrees with the check it chose by.
+    again = api.test_grip(hand, gear)
+    assert again.holds and again.held_count == 6
+    assert result.max_penetration <= 0.5e-3 and result.contacts
+
+
+def test_the_best_hold_approach_is_refused_with_the_wrist_kept_and_changes_nothing():
+    hand = api.add_hand()
+    box = box_at((0.3, 0.05, 0.0))
+    before = full_state()
+    with pytest.raises(HandshapeError, match="Best Hold approach chooses where the palm comes from"):
+        api.wrap(hand, box, approach="HOLD", wrist="KEEP")
+    assert not state_diff(before, full_state())
 
 
 def test_a_pinch_scores_a_soft_finger_epsilon():
