@@ -7,7 +7,8 @@ Over the thesis matrix (box, cylinder, sphere x thin, medium, thick x pinch, tri
 the lateral cases and the wrap primitives of benchmarks/wrap.py: each grasp is planned (or
 wrapped) as the operators do, then Test Grip runs on the posed hand. Prints, per grasp type,
 how many valid grasps held in all six directions and in how many directions on average, and
-the median time of one Test Grip (target: at most 2 s on 2 cores). `--corpus` adds the first
+the median time of one Test Grip (target: at most 2 s on 2 cores) and of the plan or wrap
+before it. `--corpus` adds the first
 mesh of each family of the messy corpus (benchmarks/corpus_meshes.py), `--corpus all` every
 mesh of it: every precision type that fits it, and a wrap. `--ranking HOLD` plans as the Hold ranking does (the top candidates
 simulated, the one that holds in the most directions posed), `--approach HOLD` wraps as
@@ -91,6 +92,7 @@ def corpus_rows(friction, ranking, approach, meshes, types):
 
 def grip_figures(hand, target, grasp, friction, ranking, approach):
     """Plan (or wrap) as the operators do, then Test Grip on the posed hand."""
+    t0 = time.perf_counter()
     if grasp == "WRAP":
         bpy.context.scene.handshape.friction = friction  # what the Best Hold approach simulates with
         api.wrap(hand, target, approach=approach)
@@ -99,10 +101,10 @@ def grip_figures(hand, target, grasp, friction, ranking, approach):
         valid = api.calculate(hand, target, grasp, friction=friction, ranking=ranking).valid
     if not valid:
         return {"valid": False}
-    t0 = time.perf_counter()
+    t1 = time.perf_counter()
     result = api.test_grip(hand, target, friction=friction)
-    return {"valid": True, "holds": result.holds, "held": result.held_count, "seconds": time.perf_counter() - t0,
-            "pads": result.pads, "directions": result.directions}
+    return {"valid": True, "holds": result.holds, "held": result.held_count, "seconds": time.perf_counter() - t1,
+            "grasp_seconds": t1 - t0, "pads": result.pads, "directions": result.directions}
 
 
 def main():
@@ -132,13 +134,15 @@ def main():
         print(f"{grasp:<12}{name:<34}{'holds' if row.get('holds') else 'slips':<7}{row.get('held', '-')!s:>3}/6 "
               f"{row.get('seconds', 0.0):5.2f} s  {figures}", flush=True)
     print(f"\nfriction {args.friction:g}, ranking {args.ranking}, wrap approach {args.approach}")
-    print(f"{'grasp':<12}{'valid':>6}{'held 6/6':>10}{'mean dirs':>11}{'median s':>10}")
+    print(f"{'grasp':<12}{'valid':>6}{'held 6/6':>10}{'mean dirs':>11}{'median s':>10}{'plan/wrap s':>13}")
     for grasp in dict.fromkeys(r["grasp"] for r in rows):
         done = [r for r in rows if r["grasp"] == grasp and r["valid"]]
         held = sum(r["holds"] for r in done)
         mean = statistics.mean(r["held"] for r in done) if done else float("nan")
         median = statistics.median(r["seconds"] for r in done) if done else float("nan")
-        print(f"{grasp:<12}{len(done):>6}{held:>6} ({100 * held / max(len(done), 1):3.0f}%){mean:>9.1f}{median:>10.2f}")
+        grasping = statistics.median(r["grasp_seconds"] for r in done) if done else float("nan")
+        print(f"{grasp:<12}{len(done):>6}{held:>6} ({100 * held / max(len(done), 1):3.0f}%){mean:>9.1f}{median:>10.2f}"
+              f"{grasping:>13.2f}")
     times = [r["seconds"] for r in rows if r["valid"]]
     print(f"all: median {statistics.median(times):.2f} s, slowest {max(times):.2f} s per Test Grip")
     if args.json:
