@@ -12,6 +12,9 @@ import numpy as np
 
 BETA = 2.0  # a node is far when the query is more than BETA radii away (Barill's accuracy)
 LEAF = 8    # triangles a leaf
+PROBE = 256          # queries whose descent tells whether the tree pays for a batch of them
+DIRECT_SHARE = 0.5   # when the probes open leaves for more than this share of the triangles...
+DIRECT_BLOCK = 20000  # ...all triangles are summed exactly, this many solid angles at a time (in cache)
 
 
 def dot(u, v):
@@ -130,9 +133,30 @@ class WindingTree:
                            + np.einsum("lki,lkj->lij", child_normal, shift))
             normals.append(child_normal.sum(axis=1))
         self.normal, self.moment = np.concatenate(normals[::-1]), np.concatenate(moments[::-1])
+        counted = self.leaf_weight != 0
+        self._counted_corners, self._counted_weight = self.corners[counted], self.leaf_weight[counted]
 
     def winding(self, points):
-        """The winding number at points (n, 3), frontier by frontier from the root."""
+        """The winding number at points (n, 3), frontier by frontier from the root; or, where
+        the queries lie so close among the triangles (a compact soup of overlapping parts, a
+        mesh of few triangles) that the tree would open to most of its leaves, every triangle
+        summed exactly, which costs less than the descent."""
+        points = np.asarray(points, float)
+        probes = points[:PROBE]
+        total, owner, node = self._frontier(probes)
+        opened = self.valid[node - self.first_leaf].sum()
+        if opened > DIRECT_SHARE * len(probes) * len(self._counted_weight):
+            return self._summed(points)
+        if len(points) > len(probes):
+            total, owner, node = self._frontier(points)
+        leaf = node - self.first_leaf
+        width = self.corners.shape[1]
+        angles = solid_angles(self.corners[leaf] - points[owner][:, None, None, :])
+        total += np.bincount(np.repeat(owner, width), angles * self.leaf_weight[leaf].ravel(), len(points))
+        return total / (4 * np.pi)
+
+    def _frontier(self, points):
+        """The far nodes' expansions summed per point, and the (point, leaf node) pairs left near."""
         total = np.zeros(len(points))
         owner, node = np.arange(len(points)), np.zeros(len(points), np.intp)
         for level in range(self.depth + 1):
@@ -144,11 +168,18 @@ class WindingTree:
             owner, node = owner[~far], node[~far]
             if level < self.depth:
                 owner, node = np.repeat(owner, 2), (2 * node[:, None] + np.array([1, 2])).ravel()
-        leaf = node - self.first_leaf
-        width = self.corners.shape[1]
-        angles = solid_angles(self.corners[leaf] - points[owner][:, None, None, :])
-        total += np.bincount(np.repeat(owner, width), angles * self.leaf_weight[leaf].ravel(), len(points))
-        return total / (4 * np.pi)
+        return total, owner, node
+
+    def _summed(self, points):
+        """The exact winding number: every counted triangle's solid angle, a block at a time."""
+        corners, weight = self._counted_corners, self._counted_weight
+        out = np.empty(len(points))
+        block = max(1, DIRECT_BLOCK // max(len(weight), 1))
+        for start in range(0, len(points), block):
+            near = points[start:start + block]
+            angles = solid_angles(corners[None] - near[:, None, None, :]).reshape(len(near), -1)
+            out[start:start + block] = angles @ weight
+        return out / (4 * np.pi)
 
     def _expansion(self, offset, node, squared):
         """Solid angle of far nodes to second order: r.N / d^3 + tr M / d^3 - 3 r.M r / d^5."""

@@ -86,6 +86,18 @@ def test_fast_winding_matches_brute_force(mesh):
     assert (fast[clear] >= 0.5).tolist() == (exact[clear] >= 0.5).tolist()
 
 
+def test_the_summed_winding_number_is_exact_and_the_tree_agrees_with_it(monkeypatch):
+    # Where the tree would open most of its leaves every triangle is summed: exact anywhere.
+    from handshape_addon.solver import winding
+    vertices, faces = soup(uv_sphere(1.0, 16), box([0.5, -0.3, -0.3], [1.6, 0.3, 0.3]))
+    points = RNG.uniform(vertices.min(axis=0) - 2.0, vertices.max(axis=0) + 2.0, (3000, 3))
+    exact = exact_winding(vertices, faces, points)
+    monkeypatch.setattr(winding, "DIRECT_SHARE", 0.0)
+    assert np.abs(Solid(vertices, faces).winding(points) - exact).max() < 1e-12
+    monkeypatch.setattr(winding, "DIRECT_SHARE", np.inf)
+    assert np.abs(Solid(vertices, faces).winding(points) - exact).max() < 0.08
+
+
 def test_inside_of_analytic_shapes():
     sphere = Solid(*uv_sphere(1.0, 32))
     points = RNG.uniform(-1.3, 1.3, (4000, 3))
