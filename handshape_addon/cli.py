@@ -64,6 +64,9 @@ def parser():
     g.add_argument("--wrist", choices=WRIST_MODES,
                    help="MOVE places the hand for the grasp (a Handshape hand's default; a character's through its "
                         "IK hand control), KEEP closes only the digits from where the hand is (a character's default)")
+    g.add_argument("--approach", choices=("PALM_NORMAL", "HOLD"), default="PALM_NORMAL",
+                   help="the WRAP's approach: along the palm normal (default), or HOLD (Best Hold: while the physics "
+                        "check drops the object, the palm from the other sides; the wrap holding in most directions)")
     g.add_argument("--frames", type=int, nargs=2, default=None, metavar=("START", "END"),
                    help="frame range of the keys (default 1 40; 1 60 for WRAP)")
     g.add_argument("--fit", type=fit_range, help="scale each object so its largest side is this size (8cm), "
@@ -112,7 +115,8 @@ def tasks_of(args, source, done=frozenset()):
         if types:
             tasks.append({"input": str(path), "object": args.object, "types": types, "friction": args.friction,
                           "frames": args.frames, "fit": args.fit, "seed": args.seed, "candidates": args.candidates,
-                          "wrist": args.wrist, "physics": args.physics, "timeout": args.timeout,
+                          "wrist": args.wrist, "approach": args.approach, "physics": args.physics,
+                          "timeout": args.timeout,
                           "outputs": _outputs(args, path, folder)})
     return tasks
 

@@ -1,6 +1,7 @@
 """Test Grip (SPEC 11): the engine setup on grasps of known outcome, at two engine settings,
 then the API, the stored results, the keyed drops, the operator, the HOLD ranking, and a
 scene (with a rigid body world of the user's own) left as it was."""
+import json
 import sys
 from pathlib import Path
 
@@ -179,6 +180,20 @@ def test_the_best_hold_approach_keeps_a_wrap_that_holds_where_the_palm_normals_d
     again = api.test_grip(hand, gear)
     assert again.holds and again.held_count == 6
     assert result.max_penetration <= 0.5e-3 and result.contacts
+
+
+def test_the_command_line_wraps_with_the_best_hold_approach(tmp_path):
+    gear = spur_gear()
+    for obj in bpy.data.objects:
+        obj.select_set(obj == gear)
+    bpy.ops.wm.stl_export(filepath=str(tmp_path / "gear.stl"), export_selected_objects=True)
+    from handshape_addon import cli
+    out = tmp_path / "gear.jsonl"
+    assert cli.command(["grasp", "--input", str(tmp_path / "gear.stl"), "--type", "WRAP", "--approach", "HOLD",
+                        "--physics", "--json", str(out)]) == 0
+    record = json.loads(out.read_text())
+    assert record["valid"] and record["holds"] and record["held_directions"] == 6
+    assert any(n.startswith("Best Hold: the palm came from") for n in record["notes"])
 
 
 def test_the_best_hold_approach_is_refused_with_the_wrist_kept_and_changes_nothing():
