@@ -149,7 +149,7 @@ def test_rigify_calculate_out_of_reach_changes_nothing_and_says_how_far(rig, tmp
     # The Calculate button says so, and leaves everything as it was too.
     assert bpy.ops.handshape.calculate(grasp="PINCH") == {"CANCELLED"}
     assert not state_diff(before, full_state())
-    with pytest.raises(HandshapeError, match="Unknown approach 'SIDEWAYS': use PALM_NORMAL or CUSTOM"):
+    with pytest.raises(HandshapeError, match="Unknown approach 'SIDEWAYS': use PALM_NORMAL, CUSTOM or HOLD"):
         api.wrap(rig, target, wrist="MOVE", approach="SIDEWAYS")
     with pytest.raises(HandshapeError, match="Unknown wrist 'SIDEWAYS': use MOVE or KEEP"):
         api.calculate(rig, target, wrist="SIDEWAYS")
