@@ -24,10 +24,7 @@ from .screen import screen
 from .templates import aperture_limits, square_width
 from .validate import evaluate
 
-# Candidates refined and validated at a time, best screened first. Eight: on the corpus's meshes
-# a first batch of eight holds the five valid a plan keeps about as often as twelve did, for
-# 13% less time on five-finger grasps and 11% on tripods, with the same best epsilon on average.
-REFINE_BATCH = 8
+REFINE_BATCH = 12      # candidates refined and validated at a time, best screened first
 MIN_REFINE_BATCH = 4   # a smaller batch costs nearly as much as this (its fixed share)
 MIN_VALID_RATE = 0.2   # the valid rate assumed when sizing a batch after few or none were valid
 POLISHED = 3           # least bad candidates the polish starts from
@@ -38,7 +35,7 @@ SIZE_SLACK = 1e-3      # templates only start the search: a millimetre either si
 def next_batch(missing, found, tried):
     """How many candidates to refine next for `missing` more valid ones, at the valid rate so
     far (with a floor, so a bad start does not stall): a multi-finger candidate costs about
-    10 ms to refine, and a full batch for the last one or two spends most of them for nothing."""
+    10 ms to refine, and a full batch of 12 for the last one or two spends most of them for nothing."""
     rate = max(found / tried, MIN_VALID_RATE)
     return int(np.clip(math.ceil(missing / rate), MIN_REFINE_BATCH, REFINE_BATCH))
 
