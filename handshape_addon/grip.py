@@ -201,8 +201,8 @@ def rank_by_hold(hand, target, model, plan, friction, simulated, space=None):
 # The palm's other ways after the palm normal's, as (column of its start pose, sign): its own
 # palm normal reversed, then the spread and the fingers' axes both ways.
 BEST_HOLD_TURNS = ((1, -1.0), (2, 1.0), (2, -1.0), (0, 1.0), (0, -1.0))
-BEST_HOLD_SIDES = ("its palm normal", "the far side", "along its spread", "against its spread", "along the fingers",
-                   "against the fingers")
+BEST_HOLD_SIDES = ("along the palm normal", "from the far side", "along the object's spread",
+                   "against the object's spread", "along the fingers' axis", "against the fingers' axis")
 
 
 def best_hold_wrap_steps(hand, target, model, friction, wrap_along):
@@ -230,6 +230,6 @@ def best_hold_wrap_steps(hand, target, model, friction, wrap_along):
             best, best_hold, side = result, held, BEST_HOLD_SIDES[k]
         if best_hold.holds:
             break
-    best.notes.append(f"Best Hold: the palm came from {side}, and the wrap holds in {best_hold.held_count} of 6 "
+    best.notes.append(f"Best Hold: the palm came {side}, and the wrap holds in {best_hold.held_count} of 6 "
                       "directions in the physics check")
     return best, best_hold

@@ -173,7 +173,7 @@ def test_the_best_hold_approach_keeps_a_wrap_that_holds_where_the_palm_normals_d
     dropped = api.test_grip(hand, gear)
     assert not dropped.holds
     result = api.wrap(hand, gear, approach="HOLD")
-    assert any(n.startswith("Best Hold: the palm came from") for n in result.notes)
+    assert any(n.startswith("Best Hold: the palm came ") for n in result.notes)
     stored = hand.handshape.wrap_hold
     assert stored.tested and stored.holds
     # Test Grip of the keyed pose the Wrap leaves agrees with the check it chose by.
@@ -193,7 +193,7 @@ def test_the_command_line_wraps_with_the_best_hold_approach(tmp_path):
                         "--physics", "--json", str(out)]) == 0
     record = json.loads(out.read_text())
     assert record["valid"] and record["holds"] and record["held_directions"] == 6
-    assert any(n.startswith("Best Hold: the palm came from") for n in record["notes"])
+    assert any(n.startswith("Best Hold: the palm came ") for n in record["notes"])
 
 
 def test_the_best_hold_approach_is_refused_with_the_wrist_kept_and_changes_nothing():
