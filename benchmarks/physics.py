@@ -3,16 +3,16 @@
     HOME=/tmp/h .venv-bpy50/bin/python benchmarks/physics.py [--quick] [--corpus [first|all]] [--friction 0.5]
         [--ranking EPSILON|HOLD] [--approach PALM_NORMAL|HOLD] [--types WRAP] [--json out.json]
 
-Over the thesis matrix (box, cylinder, sphere x thin, medium, thick x pinch, tripod, five-finger),
-the lateral cases and the wrap primitives of benchmarks/wrap.py: each grasp is planned (or
-wrapped) as the operators do, then Test Grip runs on the posed hand. Prints, per grasp type,
-how many valid grasps held in all six directions and in how many directions on average, and
-the median time of one Test Grip (target: at most 2 s on 2 cores) and of the plan or wrap
-before it. `--corpus` adds the first
-mesh of each family of the messy corpus (benchmarks/corpus_meshes.py), `--corpus all` every
-mesh of it: every precision type that fits it, and a wrap. `--ranking HOLD` plans as the Hold ranking does (the top candidates
-simulated, the one that holds in the most directions posed), `--approach HOLD` wraps as
-the Best Hold approach does (the palm normal, then the other sides while the object drops).
+Over the thesis matrix (box, cylinder, sphere x thin, medium, thick x pinch, tripod,
+five-finger), the lateral cases and the wrap primitives of benchmarks/wrap.py: each grasp is
+planned (or wrapped) as the operators do, then Test Grip runs on the posed hand. Prints, per
+grasp type, how many valid grasps held in all six directions and in how many directions on
+average, and the median time of one Test Grip (target: at most 2 s on 2 cores) and of the plan
+or wrap before it. `--corpus` adds the first mesh of each family of the messy corpus
+(benchmarks/corpus_meshes.py), `--corpus all` every mesh of it: every precision type that fits
+it, and a wrap. `--ranking HOLD` plans as the Hold ranking does (the top candidates simulated,
+the one that holds in the most directions posed), `--approach HOLD` wraps as the Best Hold
+approach does (the palm normal, then the other sides while the object drops).
 """
 from __future__ import annotations
 

@@ -8,8 +8,9 @@ again, MAX_DEPTH times at most. A half is the surface points on its side and the
 where the mesh's edges cross the plane (the outline of the cut), so its hull is that of the
 half of the solid. Coincident vertices are merged first, so a mesh split along its seams (an
 unwelded box, as glTF and STL store one) is one part, not six flat faces; a flat piece (a lone
-sheet, which encloses nothing) is left out, as MuJoCo cannot collide it. CoACD would cut better, but it is a compiled dependency for every
-platform the extension ships to; these pieces only need to be good to a few millimetres.
+sheet, which encloses nothing) is left out, as MuJoCo cannot collide it. CoACD would cut
+better, but it is a compiled dependency for every platform the extension ships to; these
+pieces only need to be good to a few millimetres.
 """
 from __future__ import annotations
 
