@@ -94,8 +94,7 @@ def grip_figures(hand, target, grasp, friction, ranking, approach):
     """Plan (or wrap) as the operators do, then Test Grip on the posed hand."""
     t0 = time.perf_counter()
     if grasp == "WRAP":
-        bpy.context.scene.handshape.friction = friction  # what the Best Hold approach simulates with
-        api.wrap(hand, target, approach=approach)
+        api.wrap(hand, target, approach=approach, friction=friction)
         valid = True
     else:
         valid = api.calculate(hand, target, grasp, friction=friction, ranking=ranking).valid

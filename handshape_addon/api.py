@@ -290,20 +290,21 @@ def animate(hand, frame_start=1, frame_end=40, context=None):
 # -- wrap -------------------------------------------------------------------------------------
 
 def wrap(hand, target, approach="PALM_NORMAL", direction=(0.0, 0.0, -1.0), step_degrees=2.0, frame_start=1,
-         frame_end=60, context=None, wrist=None):
+         frame_end=60, context=None, wrist=None, friction=None):
     """Power grasp (SPEC 4): approach until the skin touches, close joint after joint, key it.
 
     `direction` (world) is used when approach is CUSTOM: the way the palm travels; HOLD (Best
     Hold) wraps along the palm normal and, while the physics check drops the object, from the
     other ways of its principal axes, keeping the wrap that holds in the most directions (its
-    check is stored as Test Grip's would be; grip.best_hold_wrap_steps). `wrist`
+    check is stored as Test Grip's would be; grip.best_hold_wrap_steps), at `friction` (None:
+    the scene's, as Test Grip's). `wrist`
     MOVE (a Handshape hand's default) places the hand (a character's through its IK hand
     control); KEEP (a character's default) closes the digits from where the hand is. Returns
     the solver's WrapResult (armature space; world space for a character); the result is
     stored on the hand.
     """
     return progress.run(wrap_steps(hand, target, approach, direction, step_degrees, frame_start, frame_end, context,
-                                   wrist))
+                                   wrist, friction))
 
 
 def _check_approach(approach):
@@ -337,7 +338,7 @@ def _custom_direction(approach, direction):
 
 
 def wrap_steps(hand, target, approach="PALM_NORMAL", direction=(0.0, 0.0, -1.0), step_degrees=2.0, frame_start=1,
-               frame_end=60, context=None, wrist=None):
+               frame_end=60, context=None, wrist=None, friction=None):
     """`wrap` as a solve of steps; the scene changes only after the last one, all or nothing."""
     context = _context(context)
     _check_wrap_settings(step_degrees, frame_start, frame_end, wrist)
@@ -366,7 +367,7 @@ def wrap_steps(hand, target, approach="PALM_NORMAL", direction=(0.0, 0.0, -1.0),
         query = BVHOverlapQuery(surface, verts, tris, model)
         hold = None
         if approach == "HOLD":
-            solve = grip.best_hold_wrap_steps(hand, target, model, grip.scene_friction(),
+            solve = grip.best_hold_wrap_steps(hand, target, model, grip.friction_of(friction),
                                               lambda d: wrap_solver.wrap_steps(model, surface, query, d, step_degrees))
             result, hold = yield from progress.scaled(solve, 0.35, 1.0)
         else:

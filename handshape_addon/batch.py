@@ -145,10 +145,8 @@ def _grasp(hand, target, grasp, task, wrist):
     friction = task.get("friction", 0.5)
     if grasp == "WRAP":
         frames = frames or (1, 60)
-        if task.get("approach", "PALM_NORMAL") == "HOLD":
-            bpy.context.scene.handshape.friction = friction  # what Best Hold simulates with
         result = api.wrap(hand, target, approach=task.get("approach", "PALM_NORMAL"), frame_start=frames[0],
-                          frame_end=frames[1], wrist=wrist)
+                          frame_end=frames[1], wrist=wrist, friction=friction)
         bodies, poses = [records.wrap_record(hand, target, result)], [result]
     else:
         frames = frames or (1, 40)

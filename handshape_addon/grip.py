@@ -65,12 +65,9 @@ def _mass_properties(hand, target, space=None):
     return centre[:3], float(abs(surface.volume)) * scale ** 3
 
 
-def scene_friction():
-    """The friction of the grasp settings (Scene.handshape), which Test Grip simulates by default."""
-    return _friction(None)
-
-
-def _friction(friction):
+def friction_of(friction):
+    """The friction a check simulates: `friction`, or the grasp settings' (Scene.handshape) when
+    None; refused outside 0-5."""
     mu = bpy.context.scene.handshape.friction if friction is None else float(friction)
     if not (math.isfinite(mu) and 0.0 <= mu <= 5.0):
         raise HandshapeError(f"Friction {mu} is outside 0-5")
@@ -159,7 +156,7 @@ def check_grip(hand, target, friction, key_motion, context, posed=None):
     rotation deg) along +x, -x, +y, -y, +z, -z; friction None is the scene's), store the result
     (results.store_hold) with the active candidate when the hand is posed as it, else with the
     wrap of `target`, and key the six drops on `target` after the frame if asked."""
-    mu = _friction(friction)
+    mu = friction_of(friction)
     posed = posed_now(hand) if posed is None else posed
     result, motions = simulate_segments(hand, target, posed.segments, mu, keep_frames=key_motion, space=posed.space)
     with transaction.hand_write(hand, "Test Grip", context):
