@@ -10,8 +10,10 @@ sys.path.insert(0, "/project")
 _packages = f"/project/.tools/python{sys.version_info.major}.{sys.version_info.minor}"
 if os.path.isdir(_packages):
     sys.path.append(_packages)
+sys.path.insert(0, "/project/scripts")
 import bpy
 import handshape_addon
+import shot_view
 handshape_addon.register()
 from handshape_addon import api, ui
 
@@ -37,25 +39,14 @@ def setup():
     api.calculate(hand, bpy.context.scene.handshape.target, "TRIPOD")
     # The Results box then shows Test Grip's figures per gravity direction too.
     api.test_grip(hand, bpy.context.scene.handshape.target)
-    for window in bpy.context.window_manager.windows:
-        for area in window.screen.areas:
-            if area.type == "VIEW_3D":
-                space = area.spaces.active
-                space.show_region_ui = True
-                space.shading.type = "SOLID"
-                space.shading.color_type = "MATERIAL"
-                with bpy.context.temp_override(window=window, area=area):
-                    space.region_3d.view_location = (0.3, 0.05, 0.0)
-                    space.region_3d.view_distance = 0.45
+    shot_view.show_sidebar((0.3, 0.05, 0.0), 0.45)
     print("HANDSHAPE SHOT READY", flush=True)
     bpy.app.timers.register(click_tab, first_interval=9.0)
     return None
 
 
 def click_tab():
-    import subprocess
-    # The sidebar's tabs have no API: click the "Handshape" tab like a user would.
-    subprocess.call(["xdotool", "mousemove", "1307", "262", "sleep", "0.5", "mousedown", "1", "sleep", "0.2", "mouseup", "1"])
+    shot_view.click_handshape_tab()
     print("HANDSHAPE TAB CLICKED", flush=True)
     return None
 

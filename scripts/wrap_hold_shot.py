@@ -10,11 +10,13 @@ import sys
 
 sys.path.insert(0, "/project")
 sys.path.insert(0, "/project/benchmarks")
+sys.path.insert(0, "/project/scripts")
 _packages = f"/project/.tools/python{sys.version_info.major}.{sys.version_info.minor}"
 if os.path.isdir(_packages):
     sys.path.append(_packages)  # MuJoCo for Debian's Blender, which run.py installs into the checkout
 import bpy  # noqa: E402
 import handshape_addon  # noqa: E402
+import shot_view  # noqa: E402
 
 handshape_addon.register()
 from handshape_addon import api  # noqa: E402
@@ -31,25 +33,14 @@ def setup():
     settings.target, settings.approach = gear, "HOLD"
     result = bpy.ops.handshape.wrap(approach="HOLD")
     print("HANDSHAPE WRAP", result, hand.handshape.wrap_hold.holds, flush=True)
-    for window in bpy.context.window_manager.windows:
-        for area in window.screen.areas:
-            if area.type == "VIEW_3D":
-                space = area.spaces.active
-                space.show_region_ui = True
-                space.shading.type = "SOLID"
-                space.shading.color_type = "MATERIAL"
-                with bpy.context.temp_override(window=window, area=area):
-                    space.region_3d.view_location = tuple(gear.location)
-                    space.region_3d.view_distance = 0.45
+    shot_view.show_sidebar(tuple(gear.location), 0.45)
     bpy.app.timers.register(click_tab, first_interval=9.0)
     return None
 
 
 def click_tab():
-    # The sidebar's tabs have no API: click the "Handshape" tab like a user would, then wheel
-    # down over the sidebar to the Wrap Results box.
-    subprocess.call(["xdotool", "mousemove", "1307", "262", "sleep", "0.5", "mousedown", "1", "sleep", "0.2",
-                     "mouseup", "1"])
+    # Then wheel down over the sidebar to the Wrap Results box.
+    shot_view.click_handshape_tab()
     bpy.app.timers.register(scroll, first_interval=4.0)
     return None
 
