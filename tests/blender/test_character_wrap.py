@@ -157,6 +157,13 @@ def test_rigify_wrap_refuses_an_object_out_of_reach_and_the_operator_and_cli_wra
     assert not state_diff(before, full_state())
     with pytest.raises(HandshapeError, match="The custom approach direction is zero: give a direction"):
         api.wrap(rig, target, wrist="MOVE", approach="CUSTOM", direction=(0.0, 0.0, 0.0))
+    # Best Hold chooses where the palm comes from: a character's wrist is kept by default, and
+    # moved it is still refused (its wrap comes along the palm normal or a custom direction).
+    with pytest.raises(HandshapeError, match="The Best Hold approach chooses where the palm comes from"):
+        api.wrap(rig, target, approach="HOLD")
+    with pytest.raises(HandshapeError, match="The Best Hold approach is for a Handshape hand"):
+        api.wrap(rig, target, approach="HOLD", wrist="MOVE")
+    assert not state_diff(before, full_state())
     # Back into the palm: the Wrap button (the operator) poses the character.
     wrist = crig.wrist(rig)
     target.location = tuple(centre - wrist[:3, 1] * (0.25 - 0.004))
