@@ -30,6 +30,7 @@ EXACT_BAND = 14e-3           # metres from the shell: a touching capsule's axis 
 REGION_PROBES = 16           # nodes of a region off the shell that ask the solid
 MIXED_REGION_PROBES = 512    # when those disagree: the region runs through a hole
 EXACT_SAMPLE_BAND = 2e-3     # metres off the shell voxels: band nodes whose nearest sample the kd-tree finds
+BESIDE_PLANE = 0.5           # a shell node nearer its sample's plane than this times its distance asks its sign
 
 
 def query_threads():
@@ -89,7 +90,7 @@ class GridProxy(Surface):
 
     kind = "PROXY"
 
-    def __init__(self, exact: Surface, margin=0.03, max_nodes=100, voxel=2e-3):
+    def __init__(self, exact: Surface, margin=EXACT_BAND + 4e-3, max_nodes=100, voxel=2e-3):
         from scipy import ndimage
         from scipy.spatial import cKDTree
         self.exact = exact
@@ -124,8 +125,14 @@ class GridProxy(Surface):
         to_sample = np.linalg.norm(xyz - points[i], axis=1)
         plane = np.einsum("ij,ij->i", xyz - points[i], normals[i])
         distance = np.maximum(np.abs(plane), to_sample - 0.25 * self.voxel)
-        # Off the shell the fill signs a node; on it, the plane.
-        negative = np.where(shell[band], plane < 0, inside[band])
+        # Off the shell the fill signs a node; on it, the plane, unless the node lies well off to
+        # the side of its sample: beyond a convex edge the nearest sample may be on the other
+        # face, whose plane the node is below (or in, when the faces lie on the grid's planes).
+        # The exact surface signs those few (a few hundred nodes).
+        on_shell = shell[band]
+        negative = np.where(on_shell, plane < 0, inside[band])
+        beside = np.flatnonzero(on_shell & (np.abs(plane) < BESIDE_PLANE * to_sample) & (to_sample > 0.5 * self.voxel))
+        negative[beside] = exact.inside(xyz[beside])
         grid[tuple(nodes.T)] = np.where(negative, -distance, distance)
         self.grid = grid
 

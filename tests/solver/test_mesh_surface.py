@@ -389,13 +389,16 @@ def test_the_search_proxy_of_an_open_box_knows_its_inside():
     np.testing.assert_allclose(proxy.sdf(inside[:2]), mesh.sdf(inside[:2]), atol=2.5e-3)
 
 
-@pytest.mark.parametrize("shape", ["box", "sphere"])
-def test_the_search_proxy_is_within_a_fraction_of_a_millimetre_where_a_skin_can_touch(shape):
+@pytest.mark.parametrize("shape, shift", [("box", 0.0), ("box", 0.5e-3), ("box", 1e-3), ("box", 1.5e-3),
+                                          ("sphere", 0.0), ("sphere", 1e-3)])
+def test_the_search_proxy_is_within_a_fraction_of_a_millimetre_where_a_skin_can_touch(shape, shift):
     """Out to where a touching capsule's axis lies (its radius, up to 12 mm): on faces, at convex
-    edges and corners, and on a curved surface, near the shell and far from it."""
+    edges and corners, and on a curved surface, near the shell and far from it; wherever the
+    grid's nodes fall (its margin longer by fractions of the 2 mm voxel): nodes beside a box's
+    edge, or in its faces' planes, were once signed inside."""
     vertices, triangles = box_mesh(np.array([0.06, 0.04, 0.02])) if shape == "box" else uv_sphere(24, 48, 0.03)
     mesh = MeshSurface(vertices, triangles)
-    proxy = GridProxy(mesh)
+    proxy = GridProxy(mesh, margin=0.02 + shift)
     rng = np.random.default_rng(3)
     points, normals = mesh.sample(4000, rng)
     off = points + normals * rng.uniform(0, 12e-3, (len(points), 1))
