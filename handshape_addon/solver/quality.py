@@ -202,6 +202,56 @@ def epsilon(points, normals, centre_of_mass, torque_scale, mu=0.5, edges=8, cont
     return min(0.0, _signed_depth(wrenches @ axes[:rank].T))
 
 
+def hard_and_soft_epsilon(points, normals, centre_of_mass, torque_scale, mu=0.5, edges=8) -> tuple[float, float]:
+    """`epsilon` of the HARD and of the SOFT contact model, as two calls would give them.
+
+    The soft set is the hard set's wrenches and two torsion wrenches per contact. When both
+    span all six dimensions, qhull builds the hard hull and adds the torsion wrenches to it:
+    about two thirds of the time of building both (each hull is checked as `_hull_equations`
+    checks one, and anything it cannot vouch for is built on its own)."""
+    points, normals = _points(points), _unit_normals(normals)
+    soft = primitive_wrenches(points, normals, centre_of_mass, torque_scale, mu, edges, _torsion_for("SOFT", mu))
+    hard = soft[:len(points) * edges]
+    both = _shared_hull_depths(hard, soft) if len(hard) >= 7 and _spans_six(hard) else None
+    if both is None:
+        return (epsilon(points, normals, centre_of_mass, torque_scale, mu, edges),
+                epsilon(points, normals, centre_of_mass, torque_scale, mu, edges, contact="SOFT"))
+    return both
+
+
+def _spans_six(wrenches):
+    """Rank 6, and not on a hyperplane missing the origin: `_signed_depth` would ask the hull."""
+    for w in (wrenches, wrenches - wrenches.mean(axis=0)):
+        singular = np.linalg.svd(w, compute_uv=False)
+        if np.sum(singular > _WRENCH_RANK_RTOL * max(singular[0], 1e-300)) < 6:
+            return False
+    return True
+
+
+def _shared_hull_depths(hard, soft):
+    """(-max_k b_k) of the hard wrenches' hull and of the soft ones' (see epsilon), from one
+    incremental qhull, or None when either hull is not vouched for."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    depths = []
+    try:
+        hull = ConvexHull(hard.copy(), incremental=True, qhull_options="Q0")
+        try:
+            for wrenches in (hard, soft):
+                if wrenches is soft:
+                    hull.add_points(soft[len(hard):].copy())
+                equations = hull.equations
+                worst = (wrenches @ equations[:, :-1].T + equations[:, -1]).max()
+                if worst > _FACET_SLACK * np.abs(wrenches).max():
+                    return None
+                depths.append(float(-equations[:, -1].max()))
+        finally:
+            hull.close()
+    except QhullError:
+        return None
+    return depths[0], depths[1]
+
+
 def _strictly_antipodal(points, normals, forces, tol=1e-9):
     """Whether the line between two contacts lies strictly inside both polygonal friction
     cones, `forces` (2, edges, 3) their edges in order around each inward normal.
@@ -306,8 +356,13 @@ def grasp_metrics(points, normals, centre_of_mass, torque_scale, mu=0.5, contact
     With hard=False and another model, epsilon_hard is left None (its hull is as costly as
     epsilon's): for a caller that fills it only where it is shown."""
     points, normals = _points(points), _unit_normals(normals)
-    hard = epsilon(points, normals, centre_of_mass, torque_scale, mu) if hard or contact == "HARD" else None
-    eps = hard if contact == "HARD" else epsilon(points, normals, centre_of_mass, torque_scale, mu, contact=contact)
+    if contact == "HARD":
+        hard = eps = epsilon(points, normals, centre_of_mass, torque_scale, mu)
+    elif hard and contact == "SOFT":
+        hard, eps = hard_and_soft_epsilon(points, normals, centre_of_mass, torque_scale, mu)
+    else:
+        hard = epsilon(points, normals, centre_of_mass, torque_scale, mu) if hard else None
+        eps = epsilon(points, normals, centre_of_mass, torque_scale, mu, contact=contact)
     pair = antipodal(points[0], normals[0], points[1], normals[1], mu) if len(points) == 2 else None
     return {
         "u": centroid_quality(centre_of_mass, points),

@@ -9,8 +9,8 @@ from scipy.spatial import ConvexHull
 from scipy.spatial.transform import Rotation
 
 from handshape_addon.solver.quality import (PAD_PATCH_RADIUS, antipodal, centroid_quality, epsilon, force_closure,
-                                            friction_cone_edges, grasp_metrics, primitive_wrenches,
-                                            torsional_coefficient)
+                                            friction_cone_edges, grasp_metrics, hard_and_soft_epsilon,
+                                            primitive_wrenches, torsional_coefficient)
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -301,3 +301,24 @@ def test_epsilon_is_the_merged_hulls_on_random_grasps(count, contact):
         assert epsilon(points, normals, centre, radius, 0.5, contact=contact) == pytest.approx(merged, abs=1e-12)
         checked += 1
     assert checked >= 6
+
+
+@pytest.mark.parametrize("count", [2, 3, 4, 5])
+def test_the_shared_hull_gives_both_models_as_their_own_hulls(count):
+    """The soft hull grown from the hard one: both epsilons as qhull's default (merged) hull of
+    each set gives them, in closure and out of it, and through grasp_metrics; flat sets (two
+    contacts, frictionless) take each model's own path."""
+    rng = np.random.default_rng(10 + count)
+    for trial in range(12):
+        points, normals, centre, radius = random_sphere_grasp(rng, count, max_tilt_deg=60.0)
+        mu = 0.0 if trial == 0 else 0.5
+        hard, soft = hard_and_soft_epsilon(points, normals, centre, radius, mu)
+        assert hard == pytest.approx(epsilon(points, normals, centre, radius, mu), abs=1e-12)
+        assert soft == pytest.approx(epsilon(points, normals, centre, radius, mu, contact="SOFT"), abs=1e-12)
+        for wrenches, value in ((primitive_wrenches(points, normals, centre, radius, mu, 8), hard),
+                                (primitive_wrenches(points, normals, centre, radius, mu, 8,
+                                                    torsional_coefficient(mu)), soft)):
+            if count > 2 and mu > 0 and np.linalg.matrix_rank(wrenches - wrenches.mean(axis=0)) == 6:
+                assert value == pytest.approx(float(-ConvexHull(wrenches).equations[:, -1].max()), abs=1e-12)
+        metrics = grasp_metrics(points, normals, centre, radius, mu)
+        assert (metrics["epsilon_hard"], metrics["epsilon"]) == pytest.approx((hard, soft), abs=1e-12)

@@ -13,15 +13,20 @@ def score(results, surface, friction, scored):
     valid = sorted((c for c in results if c.valid), key=lambda c: c.metrics["u"])[:scored]
     invalid = [] if valid else sorted((c for c in results if not c.valid),
                                       key=lambda c: (len(c.failures), c.metrics["u"]))[:1]
-    for c in valid + invalid:
-        # The hard-contact reference does not rank: it is filled for the returned ones (finish).
+    for c in valid:
+        # The hard-contact reference does not rank, but its hull is the soft one's start
+        # (quality.hard_and_soft_epsilon): both cost a third less than the two apart.
+        c.metrics.update(quality.grasp_metrics(*_wrench_inputs(c), surface.centre_of_mass, surface.torque_scale,
+                                               friction))
+    for c in invalid:
+        # Filled only if it is returned (finish).
         c.metrics.update(quality.grasp_metrics(*_wrench_inputs(c), surface.centre_of_mass, surface.torque_scale,
                                                friction, hard=False))
 
 
 def finish(ranked, surface, friction):
-    """The hard-contact epsilon of the scored candidates among `ranked` (those returned): about
-    a fifth of the scored are dropped as near duplicates, and each epsilon is a 6-D hull."""
+    """The hard-contact epsilon of the returned candidates (`ranked`) scored without it: the
+    least bad invalid one, when nothing is valid."""
     for c in ranked:
         if "epsilon_hard" in c.metrics and c.metrics["epsilon_hard"] is None:
             c.metrics["epsilon_hard"] = quality.hard_epsilon(*_wrench_inputs(c), surface.centre_of_mass,
