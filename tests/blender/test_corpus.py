@@ -27,7 +27,7 @@ from blender_helpers import scene_state  # noqa: E402
 
 from handshape_addon import api as hs  # noqa: E402
 from handshape_addon.errors import HandshapeError  # noqa: E402
-from handshape_addon.solver import DOF_NAMES, load_model  # noqa: E402
+from handshape_addon.solver import DOF_NAMES, load_model, progress  # noqa: E402
 
 CASES = {c.name: c for c in corpus_meshes.cases()}
 SKIN_TESSELLATION = 0.25e-3
@@ -299,6 +299,22 @@ def wrapped(family):
     reach = measure.reachable_digits(model, wrist, result.angles, solid)
     touching = {d for d in measure.CLOSING if set(measure.phalanges(d)) & set(result.contacts)}
     return hand, result, solid, reach, touching
+
+
+def test_a_search_that_finds_nothing_draws_new_surface_points():
+    """Five fingertips on a soup of ten hulls: the opposition pairs of the first draw of surface
+    samples lead to no valid grasp; another draw finds one, before the polish (seconds) is
+    needed, and it meets the target."""
+    hand, obj, solid = build("soup/10-hulls-6")
+    stages = []
+    result = progress.run(hs.plan_steps(hand, obj, grasp="FIVE_FINGER"), lambda fraction, stage: stages.append(stage))
+    assert result.valid, result.reason
+    assert "searching again from new surface points" in stages and "polishing the best tries" not in stages
+    pose(hand, result.best)
+    side = "R" if hand.handshape.side == "RIGHT" else "L"
+    check = measure.posed_check(hand, solid, [f"{c.segment}.{side}" for c in result.best.contacts], 1e-3)
+    assert max(check["contact_gaps"].values()) <= 1e-3 + SKIN_TESSELLATION, check["contact_gaps"]
+    assert not check["deep"], check["deep"][:5]
 
 
 @pytest.mark.parametrize("family", list(GRASPED))

@@ -1,5 +1,6 @@
-"""The stage sequence of the precision planner, and its fallbacks when the structured search
-finds nothing valid: a polish of the least bad candidates, a dead-zone finish, random starts.
+"""The stage sequence of the precision planner, and what follows when the structured search
+finds nothing valid: the search again from new surface samples, then a polish of the least bad
+candidates, a dead-zone finish, random starts.
 """
 from __future__ import annotations
 
@@ -27,6 +28,7 @@ from .validate import evaluate
 REFINE_BATCH = 12      # candidates refined and validated at a time, best screened first
 MIN_REFINE_BATCH = 4   # a smaller batch costs nearly as much as this (its fixed share)
 MIN_VALID_RATE = 0.2   # the valid rate assumed when sizing a batch after few or none were valid
+REDRAWS = 2            # structured searches again from new surface samples while nothing is valid
 POLISHED = 3           # least bad candidates the polish starts from
 RANDOM_STARTS = 4      # whole-pose minimisations from random starts, the last resort
 SIZE_SLACK = 1e-3      # templates only start the search: a millimetre either side of their widths is fair
@@ -104,7 +106,23 @@ def plan_steps(model: HandModel, surface, options: PlanOptions | str = PlanOptio
     if cands is None:
         return PlanResult(o.grasp, [], "no wrist pose keeps the palm and the other digits out of the object",
                           time.perf_counter() - t0)
-    evaluated = yield from _search_steps(model, exact, surface, o, cands, rng)
+    evaluated = yield from scaled(_refine_steps(model, exact, surface, o, cands), 0.2, 0.7)
+    # Nothing valid: the opposition pairs come from a random draw of surface samples, and
+    # another draw often finds what this one missed (a soup's good faces, a gear's teeth) in
+    # a tenth of the time of the fallbacks below.
+    for draw in range(REDRAWS):
+        if any(c.valid for c in evaluated):
+            break
+        yield 0.7 + 0.05 * draw / REDRAWS, "searching again from new surface points"
+        pairs = opposition_pairs(surface, rng, w_min, w_max, opposition_limit(o.friction),
+                                 square_width(model, o.grasp))
+        cands = None if pairs is None else screen(model, surface, o.grasp, pairs)
+        if cands is not None:
+            start = 0.7 + 0.05 * (draw + 0.5) / REDRAWS
+            evaluated += yield from scaled(_refine_steps(model, exact, surface, o, cands), start,
+                                           start + 0.025 / REDRAWS)
+    if not any(c.valid for c in evaluated):
+        evaluated += yield from _fallback_steps(model, exact, surface, o, evaluated, rng)
     yield 0.98, "ranking"
     score(evaluated, exact, o.friction, o.keep)
     ranked = rank(evaluated, o.ranking, o.keep)
@@ -117,39 +135,46 @@ def plan_steps(model: HandModel, surface, options: PlanOptions | str = PlanOptio
     return PlanResult(o.grasp, ranked, reason, time.perf_counter() - t0, len(evaluated))
 
 
-def _search_steps(model, exact, surface, o: PlanOptions, cands, rng):
-    """Refine and validate the screened candidates, then the fallbacks while nothing is valid;
-    returns every evaluated candidate."""
-    def validated(q, wrist):
-        return evaluate(model, exact, o.grasp, q, wrist, o.friction, search_surface=surface, scored=o.keep)
+def _validated(model, exact, surface, o: PlanOptions, q, wrist):
+    return evaluate(model, exact, o.grasp, q, wrist, o.friction, search_surface=surface, scored=o.keep)
 
-    # Anytime: candidates are refined in batches, best screened first, until enough are valid.
+
+def _refine_steps(model, exact, surface, o: PlanOptions, cands):
+    """Refine and validate the screened candidates, anytime: in batches, best screened first,
+    until enough are valid. Returns every evaluated candidate."""
     evaluated = []
     total = len(cands["q"])
     start, batch = 0, REFINE_BATCH
     while start < total:
-        yield 0.2 + 0.5 * start / total, "fitting the fingers"
+        yield start / total, "fitting the fingers"
         part = {k: v[start:start + batch] for k, v in cands.items()}
-        evaluated += validated(refine(model, surface, o.grasp, part, exact), part["wrist"])
+        evaluated += _validated(model, exact, surface, o, refine(model, surface, o.grasp, part, exact), part["wrist"])
         start += batch
         found = sum(c.valid for c in evaluated)
         if found >= o.keep:
             break
         batch = next_batch(o.keep - found, found, start)
-    if not any(c.valid for c in evaluated):
-        # The structured search found nothing valid: polish its least bad candidates with a
-        # generic local optimisation of the whole pose, then validate.
-        least_bad = sorted(evaluated, key=lambda c: (len(c.failures), c.metrics["u"]))[:POLISHED]
-        polished = validated(*(yield from scaled(polish_steps(model, surface, o.grasp, o.friction, least_bad), 0.7, 0.8)))
-        evaluated += polished
-        if not any(c.valid for c in polished):
-            # The polish aims at the middle of every tolerance and so stops short of tight fits
-            # (five pads around a small ball): finish its poses with the dead-zone penalty.
-            finish = polish_steps(model, surface, o.grasp, o.friction, polished, dead_zone=True)
-            evaluated += validated(*(yield from scaled(finish, 0.8, 0.85)))
-    if not any(c.valid for c in evaluated):
+    return evaluated
+
+
+def _fallback_steps(model, exact, surface, o: PlanOptions, evaluated, rng):
+    """When no structured search found anything valid: a polish of the least bad candidates
+    by a generic local optimisation of the whole pose, a dead-zone finish of its poses, and
+    whole-pose minimisations from random starts. Returns the candidates they evaluated."""
+    def validated(q, wrist):
+        return _validated(model, exact, surface, o, q, wrist)
+
+    least_bad = sorted(evaluated, key=lambda c: (len(c.failures), c.metrics["u"]))[:POLISHED]
+    polished = validated(*(yield from scaled(polish_steps(model, surface, o.grasp, o.friction, least_bad), 0.75, 0.8)))
+    tried = list(polished)
+    if not any(c.valid for c in polished):
+        # The polish aims at the middle of every tolerance and so stops short of tight fits
+        # (five pads around a small ball): finish its poses with the dead-zone penalty.
+        finish = polish_steps(model, surface, o.grasp, o.friction, polished, dead_zone=True)
+        tried += validated(*(yield from scaled(finish, 0.8, 0.85)))
+    if not any(c.valid for c in tried):
         # Last resort, as a generic optimiser would: whole-pose minimisations from a few
         # seeded random starts around a relaxed preshape.
         starts = random_start_steps(model, surface, o.grasp, o.friction, rng, RANDOM_STARTS)
-        evaluated += validated(*(yield from scaled(starts, 0.85, 0.98)))
-    return evaluated
+        tried += validated(*(yield from scaled(starts, 0.85, 0.98)))
+    return tried

@@ -87,9 +87,9 @@ def test_reach_keys_stay_out_of_the_object():
     assert penetration(model, surface, cand.angles[None], cand.wrist[None])[0] <= PENETRATION_TOL + 1e-4
 
 
-def test_polish_finds_what_the_search_misses():
-    # Five fingertips around a 4.5 cm ball: the structured search finds no valid candidate
-    # here; the whole-pose polish of its least bad ones does.
+def test_five_fingertips_around_a_small_ball():
+    # Five fingertips around a 4.5 cm ball: once only the whole-pose polish found it; the
+    # fanned templates now do (the polish itself: test_polish.py).
     model = load_model()
     surface = Sphere([0.3, 0.05, 0.0], 0.0225)
     result = precision.plan(model, surface, "FIVE_FINGER")
