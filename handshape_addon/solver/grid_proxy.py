@@ -7,23 +7,23 @@ more per point than a trilinear look-up. Validation still asks the exact surface
 from __future__ import annotations
 
 import os
-import weakref
 
 import numpy as np
 
 from .surface import Surface
 
-_PROXIES = weakref.WeakKeyDictionary()
-
 
 def proxy_for(surface: Surface):
     """The fast search stand-in of a surface: itself when its queries are already cheap. A
-    mesh's proxy is built once and lives as long as its surface (it depends on nothing else)."""
+    mesh's proxy is built once and kept on the surface (`search_proxy`), so it goes when the
+    surface goes: a cache beside them, keyed by the surface, would be held by the proxy's own
+    reference to it, and keep every mesh ever planned (4 MB each at 5k triangles)."""
     if surface.kind != "MESH":
         return surface
-    if surface not in _PROXIES:
-        _PROXIES[surface] = GridProxy(surface)
-    return _PROXIES[surface]
+    proxy = getattr(surface, "search_proxy", None)
+    if proxy is None:
+        proxy = surface.search_proxy = GridProxy(surface)
+    return proxy
 
 
 EXACT_BAND = 14e-3           # metres from the shell: a touching capsule's axis (radii up to 12 mm) and 2 to spare

@@ -467,3 +467,19 @@ def test_the_proxys_voxel_steps_give_scipys_answers():
         assert np.array_equal(enclosed(labels, count), ndimage.binary_fill_holes(voxels) & ~voxels)
         nearest = ndimage.distance_transform_edt(~voxels, return_distances=False, return_indices=True)
         assert np.array_equal(voxel_distances(nearest), ndimage.distance_transform_edt(~voxels))
+
+
+def test_a_meshs_search_proxy_goes_with_its_mesh():
+    """Built once per surface, and freed with it: a batch plans thousands of meshes."""
+    import gc
+    import weakref
+
+    from handshape_addon.solver.grid_proxy import proxy_for
+    vertices, triangles = box_mesh(np.full(3, 0.04))
+    mesh = MeshSurface(vertices, triangles)
+    proxy = proxy_for(mesh)
+    assert proxy_for(mesh) is proxy
+    gone = weakref.ref(mesh), weakref.ref(proxy)
+    del mesh, proxy
+    gc.collect()
+    assert gone[0]() is None and gone[1]() is None
