@@ -59,6 +59,11 @@ def torsional_coefficient(mu, patch_radius=PAD_PATCH_RADIUS) -> float:
     return 3.0 * np.pi / 16.0 * mu * patch_radius
 
 
+def _spanned(singular):
+    """Which of the singular values (largest first) of a wrench set span a dimension of it."""
+    return singular > _WRENCH_RANK_RTOL * max(singular[0], 1e-300)
+
+
 def _torsion_for(contact, mu):
     if contact not in CONTACT_MODELS:
         raise ValueError(f"unknown contact model {contact!r}: use {' or '.join(CONTACT_MODELS)}")
@@ -192,7 +197,7 @@ def epsilon(points, normals, centre_of_mass, torque_scale, mu=0.5, edges=8, cont
     if len(wrenches) < 7:  # a 6-D hull needs at least seven vertices
         return 0.0
     _, singular, axes = np.linalg.svd(wrenches, full_matrices=False)
-    rank = int(np.sum(singular > _WRENCH_RANK_RTOL * singular[0]))
+    rank = int(np.sum(_spanned(singular)))
     if rank == 6:
         return _signed_depth(wrenches)
     cones = wrenches[:len(_points(points)) * edges, :3].reshape(-1, edges, 3)
@@ -221,11 +226,7 @@ def hard_and_soft_epsilon(points, normals, centre_of_mass, torque_scale, mu=0.5,
 
 def _spans_six(wrenches):
     """Rank 6, and not on a hyperplane missing the origin: `_signed_depth` would ask the hull."""
-    for w in (wrenches, wrenches - wrenches.mean(axis=0)):
-        singular = np.linalg.svd(w, compute_uv=False)
-        if np.sum(singular > _WRENCH_RANK_RTOL * max(singular[0], 1e-300)) < 6:
-            return False
-    return True
+    return all(_spanned(np.linalg.svd(w, compute_uv=False)).all() for w in (wrenches, wrenches - wrenches.mean(axis=0)))
 
 
 def _shared_hull_depths(hard, soft):
@@ -233,23 +234,19 @@ def _shared_hull_depths(hard, soft):
     incremental qhull, or None when either hull is not vouched for."""
     from scipy.spatial import ConvexHull, QhullError
 
-    depths = []
     try:
         hull = ConvexHull(hard.copy(), incremental=True, qhull_options="Q0")
         try:
-            for wrenches in (hard, soft):
-                if wrenches is soft:
-                    hull.add_points(soft[len(hard):].copy())
-                equations = hull.equations
-                worst = (wrenches @ equations[:, :-1].T + equations[:, -1]).max()
-                if worst > _FACET_SLACK * np.abs(wrenches).max():
-                    return None
-                depths.append(float(-equations[:, -1].max()))
+            hard_equations = hull.equations
+            hull.add_points(soft[len(hard):].copy())
+            soft_equations = hull.equations
         finally:
             hull.close()
     except QhullError:
         return None
-    return depths[0], depths[1]
+    if not (_is_hull(hard, hard_equations) and _is_hull(soft, soft_equations)):
+        return None
+    return float(-hard_equations[:, -1].max()), float(-soft_equations[:, -1].max())
 
 
 def _strictly_antipodal(points, normals, forces, tol=1e-9):
@@ -284,7 +281,7 @@ def _signed_depth(wrenches):
     # whose normals point to one side): the origin is as far outside as that hyperplane.
     centred = wrenches - wrenches.mean(axis=0)
     _, singular, axes = np.linalg.svd(centred, full_matrices=False)
-    flat = singular <= _WRENCH_RANK_RTOL * max(singular[0], 1e-300)
+    flat = ~_spanned(singular)
     if flat.any():
         return -float(np.linalg.norm(axes[flat] @ wrenches.mean(axis=0)))
     equations = _hull_equations(wrenches)
@@ -292,6 +289,12 @@ def _signed_depth(wrenches):
 
 
 _FACET_SLACK = 1e-10  # of the wrenches' scale: how far past a facet a point may lie in an accepted hull
+
+
+def _is_hull(wrenches, equations):
+    """Whether no wrench lies outside any of the facets: a closed facet set that every point is
+    inside is the points' hull."""
+    return (wrenches @ equations[:, :-1].T + equations[:, -1]).max() <= _FACET_SLACK * np.abs(wrenches).max()
 
 
 def _hull_equations(wrenches):
@@ -308,7 +311,7 @@ def _hull_equations(wrenches):
     try:
         # Some qhull options rescale the input in place: a copy keeps the wrenches as they were.
         equations = ConvexHull(wrenches.copy(), qhull_options="Q0").equations
-        if (wrenches @ equations[:, :-1].T + equations[:, -1]).max() <= _FACET_SLACK * np.abs(wrenches).max():
+        if _is_hull(wrenches, equations):
             return equations
     except QhullError:
         pass
