@@ -95,7 +95,7 @@ def plan_steps(model: HandModel, surface, options: PlanOptions | str = PlanOptio
     yield 0.0, "reading the surface"
     exact, surface = surface, proxy_for(surface)
     yield 0.05, "finding opposing points"
-    pairs = opposition_pairs(surface, rng, w_min, w_max, opposition_limit(o.friction), square_width(model, o.grasp))
+    pairs = _pairs(model, surface, o, rng, w_min, w_max)
     if pairs is None:
         cone = math.degrees(opposition_limit(o.friction))
         return PlanResult(o.grasp, [], f"no opposing surface points {w_min * 100:.1f}-{w_max * 100:.1f} cm apart "
@@ -113,14 +113,12 @@ def plan_steps(model: HandModel, surface, options: PlanOptions | str = PlanOptio
     for draw in range(REDRAWS):
         if any(c.valid for c in evaluated):
             break
-        yield 0.7 + 0.05 * draw / REDRAWS, "searching again from new surface points"
-        pairs = opposition_pairs(surface, rng, w_min, w_max, opposition_limit(o.friction),
-                                 square_width(model, o.grasp))
+        start, end = 0.7 + 0.05 * draw / REDRAWS, 0.7 + 0.05 * (draw + 1) / REDRAWS
+        yield start, "searching again from new surface points"
+        pairs = _pairs(model, surface, o, rng, w_min, w_max)
         cands = None if pairs is None else screen(model, surface, o.grasp, pairs)
         if cands is not None:
-            start = 0.7 + 0.05 * (draw + 0.5) / REDRAWS
-            evaluated += yield from scaled(_refine_steps(model, exact, surface, o, cands), start,
-                                           start + 0.025 / REDRAWS)
+            evaluated += yield from scaled(_refine_steps(model, exact, surface, o, cands), start, end)
     if not any(c.valid for c in evaluated):
         evaluated += yield from _fallback_steps(model, exact, surface, o, evaluated, rng)
     yield 0.98, "ranking"
@@ -133,6 +131,11 @@ def plan_steps(model: HandModel, surface, options: PlanOptions | str = PlanOptio
         top = ", ".join(f"{k} ({v} of {len(evaluated)})" for k, v in counts.most_common(3))
         reason = f"no valid grasp; the constraints that failed most: {top}"
     return PlanResult(o.grasp, ranked, reason, time.perf_counter() - t0, len(evaluated))
+
+
+def _pairs(model, surface, o: PlanOptions, rng, w_min, w_max):
+    """Opposition pairs `w_min`-`w_max` apart from a new draw of surface samples, at the friction's cone."""
+    return opposition_pairs(surface, rng, w_min, w_max, opposition_limit(o.friction), square_width(model, o.grasp))
 
 
 def _validated(model, exact, surface, o: PlanOptions, q, wrist):

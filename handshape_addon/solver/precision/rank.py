@@ -13,15 +13,12 @@ def score(results, surface, friction, scored):
     valid = sorted((c for c in results if c.valid), key=lambda c: c.metrics["u"])[:scored]
     invalid = [] if valid else sorted((c for c in results if not c.valid),
                                       key=lambda c: (len(c.failures), c.metrics["u"]))[:1]
-    for c in valid:
-        # The hard-contact reference does not rank, but its hull is the soft one's start
-        # (quality.hard_and_soft_epsilon): both cost a third less than the two apart.
+    for c in valid + invalid:
+        # The hard-contact reference does not rank, but a valid one's hull is the soft one's
+        # start (quality.hard_and_soft_epsilon: both a third cheaper than apart); the invalid
+        # one's is filled only if it is returned (finish).
         c.metrics.update(quality.grasp_metrics(*_wrench_inputs(c), surface.centre_of_mass, surface.torque_scale,
-                                               friction))
-    for c in invalid:
-        # Filled only if it is returned (finish).
-        c.metrics.update(quality.grasp_metrics(*_wrench_inputs(c), surface.centre_of_mass, surface.torque_scale,
-                                               friction, hard=False))
+                                               friction, hard=c.valid))
 
 
 def finish(ranked, surface, friction):
