@@ -67,9 +67,10 @@ def last_lines(text, count=LOG_TAIL):
 class Worker:
     """One worker process; `run` grasps one object in it and returns its messages and an error."""
 
-    def __init__(self, command=None, threads=None):
+    def __init__(self, command=None, threads=None, cpus=None):
         self.command = command or worker_command()
         self.threads = threads
+        self.cpus = cpus  # the cores this worker keeps to (None: any)
         self.process = None
         self.log = None
         self.log_start = 0
@@ -80,6 +81,8 @@ class Worker:
         self.process = subprocess.Popen(self.command, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                                         stderr=self.log, text=True, bufsize=1, start_new_session=True,
                                         env=thread_budget(self.threads))
+        if self.cpus:
+            keep_to(self.process.pid, self.cpus)
         self.messages = queue.Queue()
         threading.Thread(target=self._read, args=(self.process.stdout, self.messages), daemon=True).start()
         # bpy's start-up is no object's time: --timeout counts from the worker's first message.
@@ -194,6 +197,41 @@ def thread_budget(threads):
     return env
 
 
+def core_shares(jobs):
+    """The cores each of `jobs` workers keeps to, or None to let them all run anywhere.
+
+    With as many workers as cores or fewer, each keeps to its own share: a worker is one busy
+    thread plus Blender's task threads, and those, free to run on any core, took time from the
+    other worker's busy thread. On two cores, two pinned workers grasped 48 objects in 5.77 s
+    against 6.15 s unpinned (alternating runs), with 5% less CPU time in all."""
+    if jobs < 2 or not hasattr(os, "sched_getaffinity"):
+        return None
+    cores = sorted(os.sched_getaffinity(0))
+    if jobs > len(cores):
+        return None
+    return [set(cores[k * len(cores) // jobs:(k + 1) * len(cores) // jobs]) for k in range(jobs)]
+
+
+def keep_to(pid, cpus):
+    """Pin every thread of process `pid` to `cpus`. Threads it starts later inherit the mask
+    from their parent thread, so pinning a process just started (before bpy or Blender starts
+    its thread pools) holds for all of them; the loop catches a thread started meanwhile."""
+    pinned = set()
+    while True:
+        try:
+            threads = {int(tid) for tid in os.listdir(f"/proc/{pid}/task")} - pinned
+        except FileNotFoundError:  # gone already: its death becomes the object's line
+            return
+        if not threads:
+            return
+        for tid in threads:
+            try:
+                os.sched_setaffinity(tid, cpus)
+            except ProcessLookupError:
+                pass  # a thread that ended meanwhile
+        pinned |= threads
+
+
 def grasp_with(worker, task, timeout):
     messages, error = worker.run(task, timeout)
     return lines_of(task, messages, error)
@@ -204,11 +242,14 @@ def run_local(tasks, jobs, timeout):
     workers = threading.local()
     started = []
     lock = threading.Lock()
+    shares = core_shares(jobs)
 
     def work(task):
         if not hasattr(workers, "worker"):
-            workers.worker = Worker(threads=max(1, (os.cpu_count() or 1) // jobs))
             with lock:
+                cpus = shares[len(started)] if shares else None
+                workers.worker = Worker(threads=len(cpus) if cpus else max(1, (os.cpu_count() or 1) // jobs),
+                                        cpus=cpus)
                 started.append(workers.worker)
         return grasp_with(workers.worker, task, timeout)
 

@@ -94,6 +94,45 @@ def test_each_worker_gets_its_share_of_the_threads(monkeypatch):
     assert pool.thread_budget(1)["OMP_NUM_THREADS"] == "3"
 
 
+def test_workers_keep_to_their_own_cores(monkeypatch):
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: set(range(8)), raising=False)
+    assert pool.core_shares(2) == [{0, 1, 2, 3}, {4, 5, 6, 7}]
+    assert pool.core_shares(3) == [{0, 1}, {2, 3, 4}, {5, 6, 7}]
+    assert pool.core_shares(1) is None  # one worker runs anywhere
+    assert pool.core_shares(9) is None  # more workers than cores: the system balances them
+
+
+# Answers each task with the cores that a thread it starts then may run on: a thread born after
+# the pin, as Blender's task threads and scipy's kd-tree threads are.
+AFFINITY_WORKER = f"""
+import json, os, sys, threading
+def send(message):
+    print({pool.MARK!r} + json.dumps(message), flush=True)
+send({{"ready": True}})
+for line in sys.stdin:
+    task, seen = json.loads(line), {{}}
+    thread = threading.Thread(target=lambda: seen.update(cpus=sorted(os.sched_getaffinity(0))))
+    thread.start()
+    thread.join()
+    send({{"lines": [{{"input": task["input"], "grasp": "PINCH", "valid": True, "pid": os.getpid(), **seen}}]}})
+    send({{"done": True}})
+"""
+
+
+@pytest.mark.skipif(not hasattr(os, "sched_setaffinity"), reason="no CPU affinity on this system")
+def test_each_worker_and_the_threads_it_starts_run_on_its_share_of_cores(monkeypatch):
+    shares = pool.core_shares(2)
+    if shares is None:
+        pytest.skip("fewer than two cores")
+    monkeypatch.setattr(pool, "worker_command", lambda: [sys.executable, "-c", AFFINITY_WORKER])
+    tasks = [{"input": f"object{k}", "types": ["PINCH"], "outputs": {}} for k in range(8)]
+    lines = [line for _, found in pool.run_local(tasks, 2, timeout=60) for line in found]
+    assert sorted(line["input"] for line in lines) == sorted(task["input"] for task in tasks)
+    cpus_of = {line["pid"]: set(line["cpus"]) for line in lines}
+    assert all(set(line["cpus"]) == cpus_of[line["pid"]] for line in lines)
+    assert sorted(map(sorted, cpus_of.values())) == sorted(map(sorted, shares))  # two workers, a share each
+
+
 def _hand_state(hand):
     """What a new hand is, by names (references die with the file)."""
     def name(block):
