@@ -4,7 +4,7 @@ from bpy.app.handlers import persistent
 
 from . import operators, preferences, properties, ui
 from .blender.target import forget_surfaces
-from .solver.precision import library_cache
+from .solver import disk_cache
 
 MODULES = (properties, preferences, operators, ui)
 
@@ -38,13 +38,13 @@ def register():
     for module in MODULES:
         module.register()
     bpy.app.handlers.load_post.append(_forget_surfaces_on_load)
-    library_cache.set_folder(_cache_folder())
+    disk_cache.set_folder(_cache_folder())
 
 
 def unregister():
     if _forget_surfaces_on_load in bpy.app.handlers.load_post:
         bpy.app.handlers.load_post.remove(_forget_surfaces_on_load)
     forget_surfaces()
-    library_cache.set_folder(None)
+    disk_cache.set_folder(None)
     for module in reversed(MODULES):
         module.unregister()

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import implicit
+from . import disk_cache, implicit
 from .kinematics import SEGMENTS, forward_kinematics, segment_radius
 from .model import DOF_INDEX, FINGERS, HandModel
 
@@ -188,6 +188,18 @@ def _build(model):
     return HandMesh(verts, faces, weights, _nails(verts, faces, model, rest))
 
 
+def _stored_or_built(model):
+    """The mesh from the solver's disk cache, or built (0.15 s, each Blender session's and batch
+    worker's first hand) and stored."""
+    fields = [f.name for f in dataclasses.fields(HandMesh)]
+    stored = disk_cache.load(model, "SKIN")
+    if stored is not None and set(stored) == set(fields):
+        return HandMesh(**stored)
+    mesh = _build(model)
+    disk_cache.save(model, "SKIN", {name: getattr(mesh, name) for name in fields})
+    return mesh
+
+
 def _geometry_key(model):
     """Every number of the model the mesh depends on (not its limits or couplings)."""
     numbers = [model.hand_length, model.palm_half_thickness, model.thumb.tr_offset, *model.thumb.lengths,
@@ -209,7 +221,7 @@ def hand_mesh(model: HandModel) -> HandMesh:
     if key not in _MESHES:
         if len(_MESHES) >= _MAX_CACHED:
             del _MESHES[next(iter(_MESHES))]
-        right = _build(dataclasses.replace(model, side="RIGHT"))
+        right = _stored_or_built(dataclasses.replace(model, side="RIGHT"))
         for array in (right.verts, right.faces, right.weights, right.nail):
             array.setflags(write=False)
         _MESHES[key] = right

@@ -7,13 +7,13 @@ import math
 
 import numpy as np
 
+from .. import disk_cache
 from ..errors import PlanningError
 from ..geometry_ops import normalize
 from ..ik import thumb_ik
 from ..kinematics import forward_kinematics, segment_radius
 from ..model import DOF_INDEX, DOF_NAMES, FINGERS, HandModel
 from ..tolerances import OPPOSITION_CAP
-from . import library_cache
 from .contacts import GRASPS, LATERAL_S, PAD_S, THUMB_TILTS, contact_frames, contact_segment, to_right
 
 FINGER_GRID = {"mcp": np.linspace(-10, 90, 11), "pip": np.linspace(0, 110, 12)}
@@ -98,16 +98,18 @@ def opposition_library(model: HandModel, grasp: str):
     PIP shared by the grasping fingers) and every width, the thumb contact is placed at
     that width along directions close to the virtual finger's pad normal, and the thumb's
     analytic IK decides which direction it can face exactly. Cached per model and grasp, in
-    memory and on disk (library_cache.py).
+    memory and on disk (solver/disk_cache.py).
     """
     key = (model.source, model.hand_length, model.side, grasp)
     if key in _LIBRARY_CACHE:
         return _LIBRARY_CACHE[key]
-    lib = library_cache.load(model, grasp)
-    if lib is None:
+    lib = disk_cache.load(model, grasp)
+    if lib is not None:
+        lib["square"] = int(lib["square"])
+    else:
         kinds = LATERAL_KINDS if grasp == "LATERAL" else ((0.0, PAD_S[1]),)
         lib = _merged([_library(model, grasp, s_mid, pitch) for pitch, s_mid in kinds])
-        library_cache.save(model, grasp, lib)
+        disk_cache.save(model, grasp, lib)
     _LIBRARY_CACHE[key] = lib
     return lib
 

@@ -1,13 +1,13 @@
-"""The opposition library on disk: built once per hand model and solver, not once per session.
+"""What the solver builds once per hand model, kept on disk: not once per session.
 
-Building a grasp type's library takes one to three seconds (thumb IK over a grid of finger
-poses and widths), paid by the first Calculate of that type in every Blender session and by
-every batch worker process. The library depends only on the hand model's numbers and the
-solver's code, so it is kept in a folder (the Blender side names it: the extension's user
-folder) under a key that digests both: any edit to a solver module, or another rig file,
-hand length or side, is another key. Files are written whole and renamed into place, so
-workers that build the same library at once cannot read half of one; an unreadable file is
-built again.
+Building a grasp type's opposition library takes one to three seconds (thumb IK over a grid of
+finger poses and widths), and the hand's skin mesh 0.15 s; both were paid in every Blender
+session and by every batch worker process. Each depends only on the hand model's numbers and
+the solver's code, so it is kept in a folder (the Blender side names it: the extension's user
+folder) under a key that digests both: any edit to a solver module, or another rig file, hand
+length or side, is another key. Files are written whole and renamed into place, so workers
+that build the same arrays at once cannot read half of a file; an unreadable file is built
+again.
 """
 from __future__ import annotations
 
@@ -21,13 +21,13 @@ from pathlib import Path
 
 import numpy as np
 
-SOLVER_ROOT = Path(__file__).resolve().parents[1]
-FORMAT = b"opposition-library-1"
+SOLVER_ROOT = Path(__file__).resolve().parent
+FORMAT = b"solver-arrays-1"  # seeds every key: another value when what a file holds changes form
 _folder: Path | None = None
 
 
 def set_folder(folder):
-    """Where libraries are kept (None: nowhere, each session builds its own)."""
+    """Where the arrays are kept (None: nowhere, each session builds its own)."""
     global _folder
     _folder = Path(folder) if folder else None
 
@@ -65,29 +65,31 @@ def _feed(digest, value):
         digest.update(str(array.shape).encode() + array.tobytes())
 
 
-def key(model, grasp):
+def key(model, kind):
     digest = hashlib.blake2b(_solver_digest().encode(), digest_size=16)
     _feed(digest, model)
-    digest.update(grasp.encode())
+    digest.update(kind.encode())
     return digest.hexdigest()
 
 
-def load(model, grasp):
-    """The stored library of `model` and `grasp`, or None."""
+def _path(model, kind):
+    return _folder / f"{kind.lower()}-{key(model, kind)}.npz"
+
+
+def load(model, kind):
+    """The stored arrays (a dict by name) of `model` and `kind` (a grasp type's library, the
+    skin), or None."""
     if _folder is None:
         return None
-    path = _folder / f"{grasp.lower()}-{key(model, grasp)}.npz"
     try:
-        with np.load(path, allow_pickle=False) as data:
-            lib = {name: data[name] for name in data.files}
-        lib["square"] = int(lib["square"])
+        with np.load(_path(model, kind), allow_pickle=False) as data:
+            return {name: data[name] for name in data.files}
     except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile):
         return None
-    return lib
 
 
-def save(model, grasp, lib):
-    """Store a library; a folder that cannot be written only means the next session builds it."""
+def save(model, kind, arrays):
+    """Store arrays; a folder that cannot be written only means the next session builds them."""
     if _folder is None:
         return
     try:
@@ -97,7 +99,7 @@ def save(model, grasp, lib):
         return
     try:
         with os.fdopen(handle, "wb") as f:
-            np.savez(f, **lib)
-        os.replace(temporary, _folder / f"{grasp.lower()}-{key(model, grasp)}.npz")
+            np.savez(f, **arrays)
+        os.replace(temporary, _path(model, kind))
     except OSError:
         Path(temporary).unlink(missing_ok=True)
