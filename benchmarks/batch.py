@@ -1,13 +1,16 @@
 """Batch benchmark (issue 13): objects per second with 1 and 2 worker processes, the time per
 object split into load, plan, write and preview, and the memory of a worker.
 
-    HOME=/tmp/benchhome .venv-bpy50/bin/python benchmarks/batch.py [--objects 24] [--previews 4]
-                                                                   [--json out/bench_batch.json]
+    HOME=/tmp/benchhome .venv-bpy50/bin/python benchmarks/batch.py [--objects 200] [--rounds 3]
+                                                                   [--previews 4] [--json out/bench_batch.json]
 
 Makes `--objects` meshes of about 5k triangles (ellipsoids and rounded boxes, as OBJ, STL and
-PLY, from 3 cm to 2 m, fitted to 6-9 cm), grasps them with `--jobs 1` and `--jobs 2` (PINCH, no
-previews; a .blend written per object), then `--previews` of them with previews. A worker's memory is the largest peak
-resident size among this process's finished children (the workers and preview processes).
+PLY, from 3 cm to 2 m, fitted to 6-9 cm) and grasps them with `--jobs 1` and `--jobs 2` (PINCH, no
+previews; a .blend written per object), `--rounds` times, the order of the two swapped each
+round: this machine's speed drifts by 10-15% within minutes, so a speed-up is the ratio of the
+two runs of one round, and the figures are medians over the rounds. Then `--previews` of them
+with previews. A worker's memory is the largest peak resident size among this process's
+finished children (the workers and preview processes).
 Not a test: nothing here passes or fails; on a machine shared with other work, say so beside
 the figures.
 """
@@ -82,7 +85,8 @@ def run(folder, jobs, out, extra=()):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--objects", type=int, default=24)
+    parser.add_argument("--objects", type=int, default=200)
+    parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--previews", type=int, default=4)
     parser.add_argument("--json")
     args = parser.parse_args()
@@ -93,25 +97,38 @@ def main():
     # Untimed: the first batch after a solver change builds its opposition library (seconds),
     # which every later worker loads from disk; timing it would favour the runs after it.
     warm = run(work / "warm", 1, work / "warm.jsonl")
-    rows = [run(work / "in", jobs, work / f"jobs{jobs}.jsonl") for jobs in (1, 2)]
-    rows.append(dict(run(work / "few", 1, work / "previews.jsonl", ("--preview", work / "png")), jobs="1 + previews"))
+    rounds = []
+    for k in range(args.rounds):
+        order = (1, 2) if k % 2 == 0 else (2, 1)
+        runs = {jobs: run(work / "in", jobs, work / f"round{k}-jobs{jobs}.jsonl") for jobs in order}
+        rounds.append([runs[1], runs[2]])
+    rows = [row for pair in rounds for row in pair]
+    if args.previews:
+        rows.append(dict(run(work / "few", 1, work / "previews.jsonl", ("--preview", work / "png")),
+                         jobs="1 + previews"))
     peak_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
-    speedup = rows[1]["objects_per_s"] / rows[0]["objects_per_s"]
+    speedups = [two["objects_per_s"] / one["objects_per_s"] for one, two in rounds]
+    rate = {jobs: statistics.median(pair[jobs - 1]["objects_per_s"] for pair in rounds) for jobs in (1, 2)}
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at the end")
-    print(f"{'jobs':>14} {'objects':>7} {'valid':>5} {'wall s':>7} {'obj/s':>6}  median s per object")
-    for r in rows:
-        stages = "  ".join(f"{k} {v:.3f}" for k, v in r["median_s"].items())
-        print(f"{r['jobs']!s:>14} {r['objects']:>7} {r['valid']:>5} {r['seconds']:>7.1f} {r['objects_per_s']:>6.2f}  {stages}")
-    inside = sum(rows[0]["median_s"].values())
+    print(f"{'round':>5} {'jobs':>14} {'objects':>7} {'valid':>5} {'wall s':>7} {'obj/s':>6}  median s per object")
+    for k, r in enumerate(rows):
+        stages = "  ".join(f"{name} {v:.3f}" for name, v in r["median_s"].items())
+        number = k // 2 + 1 if k < 2 * len(rounds) else ""
+        print(f"{number!s:>5} {r['jobs']!s:>14} {r['objects']:>7} {r['valid']:>5} {r['seconds']:>7.1f} "
+              f"{r['objects_per_s']:>6.2f}  {stages}")
+    inside = sum(rounds[0][0]["median_s"].values())
     print(f"warm-up, untimed: 1 object in {warm['seconds']:.1f} s (a worker's start, the opposition library)")
-    print(f"in a worker, one object (the medians above): {inside:.3f} s, {1 / inside:.2f} objects/s; the wall "
-          "rates add each worker's start (bpy and the add-on, about a second)")
-    print(f"speed-up 1 -> 2 workers: {speedup:.2f}x (target {TARGET_SPEEDUP}x), scaling efficiency {speedup / 2:.0%}")
-    print(f"objects/s per core with 1 worker: {rows[0]['objects_per_s']:.2f} (target {TARGET_PER_CORE})")
+    print(f"in a worker, one object (the medians of round 1, 1 worker): {inside:.3f} s, {1 / inside:.2f} objects/s; "
+          "the wall rates add each worker's start (bpy and the add-on, about a second)")
+    print(f"speed-up 1 -> 2 workers, per round: {', '.join(f'{x:.2f}x' for x in speedups)}; median "
+          f"{statistics.median(speedups):.2f}x (target {TARGET_SPEEDUP}x), scaling efficiency "
+          f"{statistics.median(speedups) / 2:.0%}")
+    print(f"objects/s per core, medians over the rounds: {rate[1]:.2f} with 1 worker, {rate[2] / 2:.2f} with 2 "
+          f"(target {TARGET_PER_CORE})")
     print(f"largest worker peak memory: {peak_mb:.0f} MB")
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps({"rows": rows, "speedup": speedup, "worker_peak_mb": peak_mb,
+        Path(args.json).write_text(json.dumps({"rows": rows, "speedups": speedups, "worker_peak_mb": peak_mb,
                                                "load_average": os.getloadavg()}, indent=1))
 
 
