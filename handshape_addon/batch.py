@@ -58,8 +58,7 @@ def _load(path, object_name):
         if target is None:
             return None, f"{path}: no object {object_name!r}" if object_name else f"{path}: give --object"
         return target, None
-    bpy.ops.wm.read_homefile(use_empty=True)
-    ensure_registered()
+    fresh_scene()
     before = set(bpy.data.objects)
     try:
         IMPORTERS[path.suffix.lower()](str(path))
@@ -92,49 +91,79 @@ def _fit(target, size):
     return factor
 
 
-def _hand_for(target):
-    """The scene's hand, or a new right hand placed so that the object sits in front of its fingers."""
+def _hand_for(target, own_hand):
+    """The hand to grasp `target` with: the input file's own hand if `own_hand` and it has one;
+    else this process's hand (the one a fresh scene holds, or a new one), placed so that the
+    object sits in front of its fingers."""
     hand = bpy.context.scene.handshape.hand
-    if hand is not None:
+    if hand is not None and own_hand:
         return hand
     bpy.context.view_layer.update()
     corners = [target.matrix_world @ Vector(c) for c in target.bound_box]
-    centre = sum(corners, Vector()) / 8
-    return new_hand(tuple(centre - Vector(OBJECT_IN_HAND_FRAME)))
+    location = tuple(sum(corners, Vector()) / 8 - Vector(OBJECT_IN_HAND_FRAME))
+    if hand is None:
+        return new_hand(location)
+    place_hand(hand, location)
+    return hand
 
 
-_saved_hand = {}  # this process's new hand, written to a .blend the first time one is built
+_saved = {}  # this process's files: its first hand ("hand") and an empty scene holding it ("scene")
+
+
+def fresh_scene():
+    """Make the scene empty but for this process's hand. The first time, an empty scene is given
+    a new hand and written to a file; later, that file is opened: 12 ms, against 7 for an empty
+    scene and 11 to 17 more to append the hand into it."""
+    path = _saved.get("scene")
+    if path is not None:
+        try:
+            bpy.ops.wm.open_mainfile(filepath=str(path))
+            ensure_registered()
+            return
+        except RuntimeError:
+            pass  # the file is gone (a cleaned temporary folder): write it again
+    bpy.ops.wm.read_homefile(use_empty=True)
+    ensure_registered()
+    new_hand((0.0, 0.0, 0.0))
+    path = Path(tempfile.mkdtemp(prefix="handshape-scene-")) / "scene.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path), copy=True, compress=False)
+    _saved["scene"] = path
+
+
+def place_hand(hand, location):
+    """Put the scene's hand at `location`, the only object selected, and active."""
+    layer = bpy.context.view_layer
+    for obj in layer.objects:
+        obj.select_set(False)
+    hand.location = location
+    layer.objects.active = hand
+    hand.select_set(True)
+    bpy.context.scene.handshape.hand = hand
 
 
 def new_hand(location):
     """A new right hand at `location`, made the scene's hand. The first is built; later ones (an
-    object each, in a scene of its own) are appended from that one's file: 11 ms, against 42 to
-    build one again."""
-    path = _saved_hand.get("path")
+    input .blend without a hand) are appended from that one's file: 11 ms, against 42 to build
+    one again."""
+    path = _saved.get("hand")
     if path is None:
         hand = api.add_hand(location=location)
         path = Path(tempfile.mkdtemp(prefix="handshape-hand-")) / "hand.blend"
         blocks = {hand, hand.data, *hand.children, *(child.data for child in hand.children)}
         blocks.update(m for child in hand.children for m in child.data.materials if m is not None)
         bpy.data.libraries.write(str(path), blocks)
-        _saved_hand["path"] = path
+        _saved["hand"] = path
         return hand
     with bpy.data.libraries.load(str(path), link=False) as (source, appended):
         appended.objects = list(source.objects)
     for library in [lib for lib in bpy.data.libraries if Path(bpy.path.abspath(lib.filepath)) == path]:
         bpy.data.libraries.remove(library)  # appended is local: nothing of the file stays
-    layer = bpy.context.view_layer
-    for obj in layer.objects:
-        obj.select_set(False)
     for obj in appended.objects:
         bpy.context.collection.objects.link(obj)
     hand = next(obj for obj in appended.objects if obj.type == "ARMATURE")
     for skin in rig.skins(hand).values():
         skin.hide_set(True)  # hidden in the view layer, as rig.py leaves them: a file keeps no view layer
-    hand.location = location
-    layer.objects.active = hand
-    hand.select_set(True)
-    bpy.context.scene.handshape.hand = hand
+    place_hand(hand, location)
     return hand
 
 
@@ -182,7 +211,7 @@ def grasp_one(path, grasp, task, outputs):
     times["load"] = time.perf_counter() - start
     start = time.perf_counter()
     try:
-        hand = _hand_for(target)
+        hand = _hand_for(target, own_hand=path.suffix.lower() == ".blend")
         bpy.context.scene.handshape.target = target
         base["wrist_mode"] = task.get("wrist") or ("KEEP" if characters.is_character(hand) else "MOVE")
         bodies = _grasp(hand, target, grasp, task, base["wrist_mode"])

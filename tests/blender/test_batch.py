@@ -150,8 +150,9 @@ def _hand_state(hand):
     return shown, driven, scene
 
 
-def test_a_batch_appends_the_hand_it_built_first():
-    """A new hand per object, built once and then appended from its file: the same hand."""
+def test_a_batch_appends_the_hand_it_built_first_or_opens_the_scene_that_holds_it():
+    """A new hand per object, built once and then appended from its file (an input .blend), or
+    opened with the empty scene that holds it (a mesh file): the same hand."""
     location = (0.1, -0.2, 0.05)
     built = _hand_state(api.add_hand(location=location))
     for _ in range(2):  # the first may be the one built and written
@@ -160,6 +161,12 @@ def test_a_batch_appends_the_hand_it_built_first():
             bpy.data.objects.remove(obj)
         appended = _hand_state(batch.new_hand(location))
         assert appended == built
+    for _ in range(2):  # the first may write the scene
+        batch.fresh_scene()
+        hand = bpy.context.scene.handshape.hand
+        assert set(bpy.data.objects) == {hand, *hand.children}
+        batch.place_hand(hand, location)
+        assert _hand_state(hand) == built
 
 
 def _key(line):
