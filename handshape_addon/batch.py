@@ -222,7 +222,11 @@ def grasp_one(path, grasp, task, outputs):
     blend = outputs.get("blend")
     if blend:
         Path(blend).parent.mkdir(parents=True, exist_ok=True)
-        bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+        # A mesh's scene was opened from this worker's uncompressed file: compress as the user's
+        # preferences say for a new file (an input .blend keeps its own choice).
+        given = {} if path.suffix.lower() == ".blend" else {
+            "compress": bpy.context.preferences.filepaths.use_file_compression}
+        bpy.ops.wm.save_as_mainfile(filepath=str(blend), **given)
         base["blend"] = str(blend)
     if outputs.get("gltf") and bodies[0].get("valid"):
         base["gltf"] = gltf.export_grasp(hand, target, outputs["gltf"])

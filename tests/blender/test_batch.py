@@ -169,6 +169,17 @@ def test_a_batch_appends_the_hand_it_built_first_or_opens_the_scene_that_holds_i
         assert _hand_state(hand) == built
 
 
+def test_each_object_is_saved_compressed_as_the_preferences_say(tmp_path):
+    """Every object after a worker's first opens its scene from an uncompressed file, yet is
+    saved as a new file is."""
+    write_mixed(tmp_path / "in", 3)
+    assert grasp("--input", tmp_path / "in", "--fit", "8cm", "--output", tmp_path / "out") == 0
+    blends = sorted((tmp_path / "out").glob("*.blend"))
+    assert len(blends) == 3
+    compress = bpy.context.preferences.filepaths.use_file_compression  # the workers' preferences too
+    assert [not b.read_bytes().startswith(b"BLENDER") for b in blends] == [compress] * 3
+
+
 def _key(line):
     return line["input"], line["grasp"], line.get("rank", 1)
 
