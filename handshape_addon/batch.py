@@ -205,13 +205,14 @@ def grasp_one(path, grasp, task, outputs):
     target, error = _load(path, task.get("object"))
     if error:
         return [dict(base, valid=False, error=error, unreadable=True)], {"load": time.perf_counter() - start}
+    own_file = path.suffix.lower() == ".blend"  # else a mesh, in this worker's fresh scene
     base.update(object=target.name, scale=1.0)
     if task.get("fit"):
         base["scale"] = _fit(target, fit_size(task["fit"], task.get("seed", 0), path))
     times["load"] = time.perf_counter() - start
     start = time.perf_counter()
     try:
-        hand = _hand_for(target, own_hand=path.suffix.lower() == ".blend")
+        hand = _hand_for(target, own_hand=own_file)
         bpy.context.scene.handshape.target = target
         base["wrist_mode"] = task.get("wrist") or ("KEEP" if characters.is_character(hand) else "MOVE")
         bodies = _grasp(hand, target, grasp, task, base["wrist_mode"])
@@ -224,8 +225,7 @@ def grasp_one(path, grasp, task, outputs):
         Path(blend).parent.mkdir(parents=True, exist_ok=True)
         # A mesh's scene was opened from this worker's uncompressed file: compress as the user's
         # preferences say for a new file (an input .blend keeps its own choice).
-        given = {} if path.suffix.lower() == ".blend" else {
-            "compress": bpy.context.preferences.filepaths.use_file_compression}
+        given = {} if own_file else {"compress": bpy.context.preferences.filepaths.use_file_compression}
         bpy.ops.wm.save_as_mainfile(filepath=str(blend), **given)
         base["blend"] = str(blend)
     if outputs.get("gltf") and bodies[0].get("valid"):
