@@ -3,8 +3,7 @@ model, kind and solver, and a folder that cannot be used costs a build, never an
 import numpy as np
 import pytest
 
-from handshape_addon.solver import load_model
-from handshape_addon.solver import disk_cache, hand_mesh
+from handshape_addon.solver import disk_cache, hand_mesh, load_model
 from handshape_addon.solver.precision import templates
 
 
